@@ -1,1 +1,209 @@
+//! HevPlant.fmu: [`hevsim_powertrain::plant::Plant`] behind the plant variable table.
 
+use hevsim_fmi2::{export_fmu, InstantiateContext, Logger, Model, ModelDescription, StepError, Var};
+use hevsim_model_description::plant::{self, vr};
+use hevsim_model_description::powertrain_params as pt;
+use hevsim_powertrain::maps::Maps;
+use hevsim_powertrain::params::PlantParams;
+use hevsim_powertrain::plant::{Plant, PlantOutputs, PlantState};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, OnceLock};
+
+/// More sub-steps than this in one fmi2DoStep is refused (fmi2Discard) rather than left to run for hours.
+const MAX_SUBSTEPS_PER_STEP: f64 = 1e7;
+
+pub struct PlantFmu {
+    params: PlantParams,
+    maps: Arc<Maps>,
+    plant: Plant,
+    inputs: Inputs,
+}
+
+#[derive(Clone, Copy, Serialize, Deserialize)]
+struct Inputs {
+    speed_ref: f64,
+    speed_ref_der: f64,
+    em_torque_cmd: f64,
+}
+
+/// Everything that determines the plant's future, for fmi2GetFMUstate / serialisation.
+#[derive(Serialize, Deserialize)]
+struct Saved {
+    params: PlantParams,
+    state: PlantState,
+    inputs: Inputs,
+}
+
+/// Maps are immutable: parse each resources folder once per process, not at every fmi2Instantiate / fmi2Reset.
+fn load_maps(dir: &Path) -> Result<Arc<Maps>, String> {
+    static CACHE: OnceLock<Mutex<HashMap<PathBuf, Arc<Maps>>>> = OnceLock::new();
+    let cache = CACHE.get_or_init(Default::default);
+    if let Some(m) = cache.lock().map_err(|_| "map cache poisoned")?.get(dir) {
+        return Ok(m.clone());
+    }
+    let maps = Arc::new(Maps::from_dir(dir).map_err(|e| format!("cannot load the component maps: {e}"))?);
+    cache.lock().map_err(|_| "map cache poisoned")?.insert(dir.to_owned(), maps.clone());
+    Ok(maps)
+}
+
+fn resources(ctx: &InstantiateContext) -> Result<&Path, String> {
+    match (&ctx.resources, &ctx.resource_location) {
+        (Some(p), _) => Ok(p),
+        (None, Some(loc)) => Err(format!(
+            "fmuResourceLocation {loc:?} is not a file: URI; the component maps are read from the FMU's resources folder"
+        )),
+        (None, None) => Err("fmuResourceLocation is null; the component maps are read from the FMU's resources folder".into()),
+    }
+}
+
+impl PlantFmu {
+    fn rebuild(&mut self) -> Result<(), String> {
+        self.plant = Plant::new(self.params.clone(), self.maps.clone()).map_err(|e| e.to_string())?;
+        Ok(())
+    }
+    fn outputs(&self) -> PlantOutputs {
+        self.plant.outputs()
+    }
+}
+
+impl Model for PlantFmu {
+    fn description() -> &'static ModelDescription {
+        &plant::DESCRIPTION
+    }
+
+    fn instantiate(ctx: &InstantiateContext, _log: &Logger) -> Result<Self, String> {
+        let maps = load_maps(resources(ctx)?)?;
+        let mut params = PlantParams::default();
+        // The variable table's start values are the FMU's defaults.
+        for v in plant::DESCRIPTION.variables.iter().filter(|v| v.causality == hevsim_fmi2::Causality::Parameter) {
+            apply_start(&mut params, v)?;
+        }
+        let plant = Plant::new(params.clone(), maps.clone()).map_err(|e| e.to_string())?;
+        Ok(PlantFmu { params, maps, plant, inputs: Inputs { speed_ref: 0.0, speed_ref_der: 0.0, em_torque_cmd: 0.0 } })
+    }
+
+    fn get_real(&self, r: u32) -> f64 {
+        let o = self.outputs();
+        match r {
+            vr::SPEED_REF => self.inputs.speed_ref,
+            vr::EM_TORQUE_CMD => self.inputs.em_torque_cmd,
+            vr::VEHICLE_SPEED => o.vehicle_speed,
+            vr::TORQUE_DEMAND => o.torque_demand,
+            vr::SOC => o.soc,
+            vr::FUEL_RATE => o.fuel_rate,
+            vr::BATTERY_POWER => o.battery_power,
+            vr::ENGINE_TORQUE => o.engine_torque,
+            vr::ENGINE_SPEED => o.engine_speed,
+            vr::EM_TORQUE => o.em_torque,
+            vr::EM_SPEED => o.em_speed,
+            vr::FUEL_MASS => o.fuel_mass,
+            vr::DISTANCE => o.distance,
+            _ => plant::get_real_param(&self.params, r).unwrap_or(f64::NAN),
+        }
+    }
+
+    fn set_real(&mut self, r: u32, v: f64) -> Result<(), String> {
+        match r {
+            vr::SPEED_REF => self.inputs.speed_ref = v,
+            vr::EM_TORQUE_CMD => self.inputs.em_torque_cmd = v,
+            _ => {
+                plant::set_real_param(&mut self.params, r, v).ok_or(format!("Real value reference {r} is not settable"))?;
+                // Outputs during initialisation follow the parameters set so far; a combination that is not yet
+                // consistent (e.g. soc_min set before soc_max) is reported at fmi2ExitInitializationMode.
+                let _ = self.rebuild();
+            }
+        }
+        Ok(())
+    }
+
+    fn get_integer(&self, r: u32) -> i32 {
+        match r {
+            vr::GEAR => self.outputs().gear,
+            _ => pt::get_integer(&self.params, r).unwrap_or(0),
+        }
+    }
+
+    fn set_integer(&mut self, r: u32, v: i32) -> Result<(), String> {
+        pt::set_integer(&mut self.params, r, v).ok_or(format!("Integer value reference {r} is not settable"))?;
+        let _ = self.rebuild();
+        Ok(())
+    }
+
+    fn get_string(&self, r: u32) -> String {
+        pt::get_string(&self.params, r).unwrap_or("").to_owned()
+    }
+
+    fn set_string(&mut self, r: u32, v: &str) -> Result<(), String> {
+        pt::set_string(&mut self.params, r, v).ok_or(format!("String value reference {r} is not settable"))??;
+        let _ = self.rebuild();
+        Ok(())
+    }
+
+    fn set_real_input_derivative(&mut self, r: u32, order: i32, v: f64) -> Result<(), String> {
+        match (r, order) {
+            (vr::SPEED_REF, 1) => {
+                self.inputs.speed_ref_der = v;
+                Ok(())
+            }
+            (vr::SPEED_REF, _) => Err(format!("speed_ref: derivative order {order} is not supported (only 1)")),
+            _ => Err(format!("value reference {r}: only speed_ref takes an input derivative")),
+        }
+    }
+
+    fn exit_initialization(&mut self, _start_time: f64, log: &Logger) -> Result<(), String> {
+        self.rebuild()?;
+        log.event(&format!(
+            "plant ready: mass {} kg, soc_init {}, substep {} s, split {}",
+            self.params.mass,
+            self.params.soc_init,
+            self.params.substep,
+            self.params.split.as_str()
+        ));
+        Ok(())
+    }
+
+    fn do_step(&mut self, t: f64, h: f64, _log: &Logger) -> Result<(), StepError> {
+        if h / self.params.substep > MAX_SUBSTEPS_PER_STEP {
+            return Err(StepError::Discard(format!(
+                "communicationStepSize {h} s needs more than {MAX_SUBSTEPS_PER_STEP:e} sub-steps of {} s",
+                self.params.substep
+            )));
+        }
+        let i = self.inputs;
+        self.plant.step(t, h, i.speed_ref, i.speed_ref_der, i.em_torque_cmd);
+        Ok(())
+    }
+
+    fn save_state(&self) -> Result<Vec<u8>, String> {
+        let saved = Saved { params: self.params.clone(), state: self.plant.state(), inputs: self.inputs };
+        serde_json::to_vec(&saved).map_err(|e| format!("cannot save the plant state: {e}"))
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let saved: Saved = serde_json::from_slice(bytes).map_err(|e| format!("not a HevPlant state: {e}"))?;
+        self.params = saved.params;
+        self.rebuild()?;
+        self.plant.set_state(saved.state);
+        self.inputs = saved.inputs;
+        Ok(())
+    }
+}
+
+fn apply_start(p: &mut PlantParams, v: &Var) -> Result<(), String> {
+    use hevsim_fmi2::Start;
+    let ok = match v.start {
+        Start::Real(x) => plant::set_real_param(p, v.vr, x).is_some(),
+        Start::Integer(x) => pt::set_integer(p, v.vr, x).is_some(),
+        Start::String(s) => pt::set_string(p, v.vr, s).map(|r| r.is_ok()).unwrap_or(false),
+        _ => false,
+    };
+    if ok {
+        Ok(())
+    } else {
+        Err(format!("internal: parameter {} has no binding", v.name))
+    }
+}
+
+export_fmu!(PlantFmu);

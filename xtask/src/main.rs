@@ -1,1 +1,111 @@
-fn main() {}
+//! `cargo xtask fmus [--debug]`: builds the FMU cdylibs and writes target/fmu/<modelIdentifier>.fmu, each with
+//! binaries/linux64/<modelIdentifier>.so, the modelDescription.xml generated from its variable table, and
+//! resources/ (the component maps with their provenance).
+
+use hevsim_fmi2::ModelDescription;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode};
+
+struct FmuSpec {
+    package: &'static str,
+    description: &'static ModelDescription,
+}
+
+fn fmus() -> Vec<FmuSpec> {
+    vec![FmuSpec { package: "fmu-plant", description: &hevsim_model_description::plant::DESCRIPTION }]
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_owned()
+}
+
+fn target_dir() -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| root().join("target"))
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args.first().map(String::as_str) {
+        Some("fmus") => match build_fmus(args.iter().any(|a| a == "--debug")) {
+            Ok(paths) => {
+                for p in paths {
+                    println!("{}", p.display());
+                }
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("xtask fmus: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        _ => {
+            eprintln!("usage: cargo xtask fmus [--debug]");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn build_fmus(debug: bool) -> Result<Vec<PathBuf>, String> {
+    let specs = fmus();
+    for s in &specs {
+        s.description.validate().map_err(|e| format!("{}: variable table: {e}", s.description.model_identifier))?;
+    }
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let mut cmd = Command::new(cargo);
+    cmd.arg("build").current_dir(root());
+    if !debug {
+        cmd.arg("--release");
+    }
+    for s in &specs {
+        cmd.args(["-p", s.package]);
+    }
+    let status = cmd.status().map_err(|e| format!("cannot run cargo: {e}"))?;
+    if !status.success() {
+        return Err(format!("cargo build failed ({status})"));
+    }
+    let profile = if debug { "debug" } else { "release" };
+    let out_dir = target_dir().join("fmu");
+    std::fs::create_dir_all(&out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
+    let mut written = Vec::new();
+    for s in &specs {
+        let id = s.description.model_identifier;
+        let so = target_dir().join(profile).join(format!("lib{id}.so"));
+        let fmu = out_dir.join(format!("{id}.fmu"));
+        package(s.description, &so, &fmu)?;
+        written.push(fmu);
+    }
+    Ok(written)
+}
+
+fn package(md: &ModelDescription, so: &Path, fmu: &Path) -> Result<(), String> {
+    let id = md.model_identifier;
+    let binary = std::fs::read(so).map_err(|e| format!("{}: {e}", so.display()))?;
+    let tmp = fmu.with_extension("fmu.tmp");
+    let file = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    let mut zip = zip::ZipWriter::new(file);
+    let opts = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated)
+        .last_modified_time(zip::DateTime::default())
+        .unix_permissions(0o644);
+    let mut add = |name: &str, bytes: &[u8], mode: u32| -> Result<(), String> {
+        zip.start_file(name, opts.unix_permissions(mode)).map_err(|e| format!("{name}: {e}"))?;
+        zip.write_all(bytes).map_err(|e| format!("{name}: {e}"))
+    };
+    add("modelDescription.xml", md.xml().as_bytes(), 0o644)?;
+    add(&format!("binaries/linux64/{id}.so"), &binary, 0o755)?;
+    let maps = root().join("data/maps");
+    let mut entries: Vec<_> = std::fs::read_dir(&maps)
+        .map_err(|e| format!("{}: {e}", maps.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_file())
+        .collect();
+    entries.sort();
+    for p in entries {
+        let name = p.file_name().and_then(|n| n.to_str()).ok_or("non-UTF-8 map file name")?;
+        let bytes = std::fs::read(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+        add(&format!("resources/{name}"), &bytes, 0o644)?;
+    }
+    zip.finish().map_err(|e| format!("{}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, fmu).map_err(|e| format!("{}: {e}", fmu.display()))
+}

@@ -1,0 +1,1 @@
+//! HevController: filled in by the controller issue.

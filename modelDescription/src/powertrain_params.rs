@@ -1,0 +1,116 @@
+//! Powertrain constants: parameters of the plant and, with the same names and value references, of the controller
+//! (whose ECMS needs a model of the same powertrain). The binding to [`PlantParams`] fields is here too, once.
+
+use hevsim_fmi2::{variables, Var};
+use hevsim_powertrain::params::{PlantParams, SplitMode};
+
+variables! {
+    pub mod vr;
+    pub static POWERTRAIN_PARAMETERS = {
+        WHEEL_RADIUS = 100 => Var::real("wheel_radius").parameter().unit("m").start_real(0.31).min(0.05)
+            .desc("Wheel radius r_whl (ours; not in the paper)"),
+        GEAR_RATIO_1 = 101 => Var::real("gear_ratio_1").parameter().start_real(2.847).min(0.1).desc("1st gear ratio (paper Table 1)"),
+        GEAR_RATIO_2 = 102 => Var::real("gear_ratio_2").parameter().start_real(1.552).min(0.1).desc("2nd gear ratio (paper Table 1)"),
+        GEAR_RATIO_3 = 103 => Var::real("gear_ratio_3").parameter().start_real(1.0).min(0.1).desc("3rd gear ratio (paper Table 1)"),
+        GEAR_RATIO_4 = 104 => Var::real("gear_ratio_4").parameter().start_real(0.7).min(0.1).desc("4th gear ratio (paper Table 1)"),
+        FINAL_DRIVE_RATIO = 105 => Var::real("final_drive_ratio").parameter().start_real(4.13).min(0.1)
+            .desc("Final drive ratio r_fd (paper Table 1)"),
+        TRANSMISSION_EFFICIENCY = 106 => Var::real("transmission_efficiency").parameter().start_real(0.95).range(0.01, 1.0)
+            .desc("Gearbox and final drive efficiency eta_trans (ours)"),
+        SHIFT_UP_SPEED = 107 => Var::real("shift_up_speed").parameter().unit("rpm").start_real(2500.0).range(800.0, 6000.0)
+            .desc("Upshift when the engine would run faster than this"),
+        SHIFT_DOWN_SPEED = 108 => Var::real("shift_down_speed").parameter().unit("rpm").start_real(1200.0).range(800.0, 6000.0)
+            .desc("Downshift when the engine would run slower than this"),
+        ENGINE_IDLE_SPEED = 109 => Var::real("engine_idle_speed").parameter().unit("rpm").start_real(800.0).range(100.0, 3000.0)
+            .desc("Engine idle speed (paper Table 1)"),
+        ENGINE_MAX_SPEED = 110 => Var::real("engine_max_speed").parameter().unit("rpm").start_real(6000.0).range(1000.0, 20000.0)
+            .desc("Engine maximum speed (paper Table 1)"),
+        FUEL_LHV = 111 => Var::real("fuel_lhv").parameter().unit("J/kg").start_real(42.6e6).min(1e6)
+            .desc("Fuel lower heating value (ADVISOR gasoline)"),
+        EM_REDUCTION_RATIO = 112 => Var::real("em_reduction_ratio").parameter().start_real(6.0).min(0.1)
+            .desc("EM to rear-wheel reduction r_EM (ours)"),
+        EM_MECH_EFFICIENCY = 113 => Var::real("em_mech_efficiency").parameter().start_real(0.97).range(0.01, 1.0)
+            .desc("EM reduction efficiency eta_EM_mech (ours)"),
+        CELLS_SERIES = 114 => Var::integer("cells_series").parameter().start_integer(250).range(1.0, 10000.0)
+            .desc("Battery cells in series (paper Table 1)"),
+        CELLS_PARALLEL = 115 => Var::integer("cells_parallel").parameter().start_integer(1).range(1.0, 1000.0)
+            .desc("Battery strings in parallel (paper Table 1)"),
+        CELL_CAPACITY = 116 => Var::real("cell_capacity").parameter().unit("A.h").start_real(6.5).min(0.01)
+            .desc("Cell capacity (paper Table 1)"),
+        BATTERY_CURRENT_MAX = 117 => Var::real("battery_current_max").parameter().unit("A").start_real(200.0).min(0.0)
+            .desc("Battery current limit, charge and discharge"),
+        SOC_MIN = 118 => Var::real("soc_min").parameter().start_real(0.3).range(0.0, 1.0).desc("Lower end of the SOC window"),
+        SOC_MAX = 119 => Var::real("soc_max").parameter().start_real(0.9).range(0.0, 1.0).desc("Upper end of the SOC window"),
+        SPLIT = 120 => Var::string("split").parameter().start_string("wheel")
+            .desc("Torque split: wheel (EM share counted at its engine-shaft equivalent) or paper (eq. 19 literally)"),
+    }
+}
+
+/// The [`PlantParams`] field behind a Real powertrain constant: the one binding used to both set and get.
+fn field_mut(p: &mut PlantParams, r: u32) -> Option<&mut f64> {
+    Some(match r {
+        vr::WHEEL_RADIUS => &mut p.wheel_radius,
+        vr::GEAR_RATIO_1 => &mut p.gear_ratios[0],
+        vr::GEAR_RATIO_2 => &mut p.gear_ratios[1],
+        vr::GEAR_RATIO_3 => &mut p.gear_ratios[2],
+        vr::GEAR_RATIO_4 => &mut p.gear_ratios[3],
+        vr::FINAL_DRIVE_RATIO => &mut p.final_drive_ratio,
+        vr::TRANSMISSION_EFFICIENCY => &mut p.transmission_efficiency,
+        vr::SHIFT_UP_SPEED => &mut p.shift_up_speed,
+        vr::SHIFT_DOWN_SPEED => &mut p.shift_down_speed,
+        vr::ENGINE_IDLE_SPEED => &mut p.engine_idle_speed,
+        vr::ENGINE_MAX_SPEED => &mut p.engine_max_speed,
+        vr::FUEL_LHV => &mut p.fuel_lhv,
+        vr::EM_REDUCTION_RATIO => &mut p.em_reduction_ratio,
+        vr::EM_MECH_EFFICIENCY => &mut p.em_mech_efficiency,
+        vr::CELL_CAPACITY => &mut p.cell_capacity,
+        vr::BATTERY_CURRENT_MAX => &mut p.battery_current_max,
+        vr::SOC_MIN => &mut p.soc_min,
+        vr::SOC_MAX => &mut p.soc_max,
+        _ => return None,
+    })
+}
+
+/// Writes a Real powertrain constant into `p`; `None` if `r` is not one.
+pub fn set_real(p: &mut PlantParams, r: u32, v: f64) -> Option<()> {
+    *field_mut(p, r)? = v;
+    Some(())
+}
+
+pub fn get_real(p: &PlantParams, r: u32) -> Option<f64> {
+    field_mut(&mut p.clone(), r).map(|f| *f)
+}
+
+pub fn set_integer(p: &mut PlantParams, r: u32, v: i32) -> Option<()> {
+    match r {
+        vr::CELLS_SERIES => p.cells_series = v as u32,
+        vr::CELLS_PARALLEL => p.cells_parallel = v as u32,
+        _ => return None,
+    }
+    Some(())
+}
+
+pub fn get_integer(p: &PlantParams, r: u32) -> Option<i32> {
+    match r {
+        vr::CELLS_SERIES => Some(p.cells_series as i32),
+        vr::CELLS_PARALLEL => Some(p.cells_parallel as i32),
+        _ => None,
+    }
+}
+
+pub fn set_string(p: &mut PlantParams, r: u32, v: &str) -> Option<Result<(), String>> {
+    match r {
+        vr::SPLIT => Some(match SplitMode::parse(v) {
+            Some(m) => {
+                p.split = m;
+                Ok(())
+            }
+            None => Err(format!("split: {v:?} is not one of \"wheel\", \"paper\"")),
+        }),
+        _ => None,
+    }
+}
+
+pub fn get_string(p: &PlantParams, r: u32) -> Option<&'static str> {
+    (r == vr::SPLIT).then(|| p.split.as_str())
+}
