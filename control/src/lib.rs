@@ -1,1 +1,34 @@
+//! hevsim-control: supervisory control of the parallel HEV of Xu et al. (warm-start Q-learning, paper Section III and
+//! Table 2), the ECMS baseline, the heuristic warm start, and the Q-table file. Plain Rust, no FMI: the FMU crate
+//! `fmu-controller` wraps [`Controller`].
+//!
+//! - [`config`]: the learning configuration ([`QConfig`], named presets) and the state discretisation.
+//! - [`qtable`]: Q values, greedy / epsilon-greedy selection with its tie-break, the Q update, the heuristic table.
+//! - [`reward`]: equivalent fuel rate and reward (eqs. 26-28).
+//! - [`ecms`]: ECMS over a candidate set through the [`PowertrainModel`] trait.
+//! - [`learning`]: the Table 2 protocol as a state machine over runs.
+//! - [`controller`]: the runtime object ([`Controller`]) with its step semantics.
+//! - [`persist`]: the Q-table file format, atomic writes, checked loads.
+//! - [`rng`]: the deterministic random generator.
 
+pub mod config;
+pub mod controller;
+pub mod ecms;
+pub mod error;
+pub mod learning;
+pub mod persist;
+pub mod plant_model;
+pub mod qtable;
+pub mod reward;
+pub mod rng;
+
+pub use config::{QConfig, StateSpace, MPH_TO_MPS};
+pub use controller::{
+    Controller, EpisodeSummary, LearningMode, Observation, RunKind, Settings, Status, Strategy,
+};
+pub use ecms::{Candidate, Ecms, PowertrainModel};
+pub use error::ControlError;
+pub use learning::{Episode, LearningState, NextRun, Policy, RunPlan, WarmStart};
+pub use qtable::{QTable, Transition};
+pub use reward::RewardParams;
+pub use rng::SplitMix64;

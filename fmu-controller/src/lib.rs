@@ -1,1 +1,292 @@
+//! HevController.fmu: [`hevsim_control::Controller`] behind the controller variable table.
+//!
+//! One simulation run is one episode: fmi2ExitInitializationMode reads the Q-table file and decides what the run is
+//! (`run_kind`), each fmi2DoStep records the previous transition and chooses the next EM torque, and fmi2Terminate
+//! evaluates the episode and writes the file (the paper's update at rest). A run that is reset or freed without
+//! fmi2Terminate leaves the file as it was.
 
+use hevsim_control::{Controller, EpisodeSummary, LearningMode, Observation, QConfig, Settings, Strategy, WarmStart};
+use hevsim_fmi2::{export_fmu, Causality, InstantiateContext, Logger, Model, ModelDescription, Start, StepError, Var};
+use hevsim_model_description::controller::{self, vr};
+use hevsim_model_description::powertrain_params as pt;
+use hevsim_powertrain::maps::Maps;
+use hevsim_powertrain::params::PlantParams;
+use hevsim_powertrain::powertrain::Powertrain;
+use std::path::PathBuf;
+
+/// The supervisory step the reward's dt assumes (paper Section IV): fmi2DoStep must use it.
+const SUPERVISORY_STEP: f64 = 1.0;
+
+#[derive(Default)]
+struct Parameters {
+    strategy: String,
+    warm_start: String,
+    learning: String,
+    learning_config: String,
+    seed: i32,
+    qtable_path: String,
+    maps_dir: String,
+    reals: Reals,
+}
+
+/// The Real inputs and parameters of the controller's own table (not the powertrain constants).
+#[derive(Clone, Copy, Default)]
+struct Reals {
+    obs: Observation,
+    epsilon: f64,
+    alpha: f64,
+    gamma: f64,
+    s_dis: f64,
+    s_chg: f64,
+    eta_dis: f64,
+    eta_chg: f64,
+}
+
+/// The field behind a Real value reference: the one binding used to both set and get.
+fn real_field(x: &mut Reals, r: u32) -> Option<&mut f64> {
+    let o = &mut x.obs;
+    Some(match r {
+        vr::VEHICLE_SPEED => &mut o.vehicle_speed,
+        vr::TORQUE_DEMAND => &mut o.torque_demand,
+        vr::SOC => &mut o.soc,
+        vr::FUEL_RATE => &mut o.fuel_rate,
+        vr::BATTERY_POWER => &mut o.battery_power,
+        vr::EPSILON => &mut x.epsilon,
+        vr::ALPHA => &mut x.alpha,
+        vr::GAMMA => &mut x.gamma,
+        vr::S_DIS => &mut x.s_dis,
+        vr::S_CHG => &mut x.s_chg,
+        vr::ETA_DIS => &mut x.eta_dis,
+        vr::ETA_CHG => &mut x.eta_chg,
+        _ => return None,
+    })
+}
+
+pub struct ControllerFmu {
+    p: Parameters,
+    powertrain: PlantParams,
+    resources: Option<PathBuf>,
+    controller: Option<Controller>,
+    summary: Option<EpisodeSummary>,
+}
+
+impl ControllerFmu {
+    fn settings(&self) -> Result<Settings, String> {
+        let p = &self.p;
+        let x = &p.reals;
+        let strategy = match p.strategy.as_str() {
+            "qlearning" => Strategy::QLearning,
+            "ecms" => Strategy::Ecms,
+            s => return Err(format!("strategy: {s:?} is not one of \"qlearning\", \"ecms\"")),
+        };
+        let warm_start: WarmStart = p.warm_start.parse().map_err(|e| format!("{e}"))?;
+        let learning = match p.learning.as_str() {
+            "train" => LearningMode::Train,
+            "off" => LearningMode::Off,
+            s => return Err(format!("learning: {s:?} is not one of \"train\", \"off\"")),
+        };
+        let mut config = QConfig::named(&p.learning_config).map_err(|e| format!("{e}"))?;
+        config.epsilon = x.epsilon;
+        config.alpha = x.alpha;
+        config.gamma = x.gamma;
+        config.reward.s_dis = x.s_dis;
+        config.reward.s_chg = x.s_chg;
+        config.reward.eta_dis = x.eta_dis;
+        config.reward.eta_chg = x.eta_chg;
+        config.reward.q_lhv_j_per_kg = self.powertrain.fuel_lhv;
+        let needs_model = strategy == Strategy::Ecms || warm_start == WarmStart::Ecms;
+        let model: Option<Box<dyn hevsim_control::PowertrainModel + Send>> = if needs_model {
+            let dir = if p.maps_dir.is_empty() {
+                self.resources.clone().ok_or(
+                    "ECMS needs the component maps: fmuResourceLocation is not a file: URI and maps_dir is empty",
+                )?
+            } else {
+                PathBuf::from(&p.maps_dir)
+            };
+            let maps = Maps::cached_from_dir(&dir).map_err(|e| format!("ECMS model: {e}"))?;
+            // Only the powertrain constants of `self.powertrain` are settable here; the rest keep the defaults.
+            Some(Box::new(Powertrain::try_new(self.powertrain.clone(), maps).map_err(|e| format!("ECMS model: {e}"))?))
+        } else {
+            None
+        };
+        Ok(Settings {
+            strategy,
+            warm_start,
+            learning,
+            config,
+            seed: p.seed as u64,
+            qtable_path: (!p.qtable_path.is_empty()).then(|| PathBuf::from(&p.qtable_path)),
+            model,
+            ..Settings::default()
+        })
+    }
+
+    fn string_field(&mut self, r: u32) -> Option<&mut String> {
+        let p = &mut self.p;
+        Some(match r {
+            vr::STRATEGY => &mut p.strategy,
+            vr::WARM_START => &mut p.warm_start,
+            vr::LEARNING => &mut p.learning,
+            vr::LEARNING_CONFIG => &mut p.learning_config,
+            vr::QTABLE_PATH => &mut p.qtable_path,
+            vr::MAPS_DIR => &mut p.maps_dir,
+            _ => return None,
+        })
+    }
+
+}
+
+impl Model for ControllerFmu {
+    fn description() -> &'static ModelDescription {
+        &controller::DESCRIPTION
+    }
+
+    fn instantiate(ctx: &InstantiateContext, _log: &Logger) -> Result<Self, String> {
+        let mut m = ControllerFmu {
+            p: Parameters::default(),
+            powertrain: PlantParams::default(),
+            resources: ctx.resources.clone(),
+            controller: None,
+            summary: None,
+        };
+        // The variable table's start values are the FMU's defaults.
+        for v in controller::DESCRIPTION.variables.iter().filter(|v| matches!(v.causality, Causality::Parameter | Causality::Input)) {
+            apply_start(&mut m, v)?;
+        }
+        Ok(m)
+    }
+
+    fn get_real(&self, r: u32) -> f64 {
+        let st = self.controller.as_ref().map(|c| c.status());
+        match r {
+            vr::EM_TORQUE_CMD => st.map_or(0.0, |s| s.em_torque_cmd),
+            vr::REWARD => st.map_or(0.0, |s| s.last_reward),
+            vr::EPISODE_RETURN => st.map_or(0.0, |s| s.episode_return),
+            vr::R_TOT => st.map_or(0.0, |s| s.r_tot),
+            _ => real_field(&mut self.p.reals.clone(), r)
+                .map(|f| *f)
+                .or_else(|| pt::get_real(&self.powertrain, r))
+                .unwrap_or(f64::NAN),
+        }
+    }
+
+    fn set_real(&mut self, r: u32, v: f64) -> Result<(), String> {
+        if let Some(f) = real_field(&mut self.p.reals, r) {
+            *f = v;
+            return Ok(());
+        }
+        pt::set_real(&mut self.powertrain, r, v).ok_or(format!("Real value reference {r} is not settable"))
+    }
+
+    fn get_integer(&self, r: u32) -> i32 {
+        let st = self.controller.as_ref().map(|c| c.status());
+        match r {
+            vr::ITERATION => st.map_or(0, |s| s.iteration as i32),
+            vr::UPDATES => st.map_or(0, |s| s.updates as i32),
+            vr::RUN_KIND => self.controller.as_ref().and_then(|c| c.run_kind()).map_or(-1, |k| k.code()),
+            vr::SEED => self.p.seed,
+            _ => pt::get_integer(&self.powertrain, r).unwrap_or(0),
+        }
+    }
+
+    fn set_integer(&mut self, r: u32, v: i32) -> Result<(), String> {
+        if r == vr::SEED {
+            self.p.seed = v;
+            return Ok(());
+        }
+        pt::set_integer(&mut self.powertrain, r, v).ok_or(format!("Integer value reference {r} is not settable"))
+    }
+
+    fn get_boolean(&self, r: u32) -> bool {
+        let st = self.controller.as_ref().map(|c| c.status());
+        match r {
+            vr::IMPROVING => st.is_some_and(|s| s.improving),
+            vr::Q_UPDATED => self.summary.as_ref().is_some_and(|s| s.accepted),
+            vr::NEXT_RUN_GREEDY => st.is_some_and(|s| s.next_run == hevsim_control::NextRun::Greedy),
+            _ => false,
+        }
+    }
+
+    fn get_string(&self, r: u32) -> String {
+        let p = &self.p;
+        match r {
+            vr::STRATEGY => p.strategy.clone(),
+            vr::WARM_START => p.warm_start.clone(),
+            vr::LEARNING => p.learning.clone(),
+            vr::LEARNING_CONFIG => p.learning_config.clone(),
+            vr::QTABLE_PATH => p.qtable_path.clone(),
+            vr::MAPS_DIR => p.maps_dir.clone(),
+            _ => pt::get_string(&self.powertrain, r).unwrap_or("").to_owned(),
+        }
+    }
+
+    fn set_string(&mut self, r: u32, v: &str) -> Result<(), String> {
+        if let Some(f) = self.string_field(r) {
+            *f = v.to_owned();
+            return Ok(());
+        }
+        pt::set_string(&mut self.powertrain, r, v).ok_or(format!("String value reference {r} is not settable"))?
+    }
+
+    fn exit_initialization(&mut self, _start_time: f64, log: &Logger) -> Result<(), String> {
+        let mut c = Controller::new(self.settings()?).map_err(|e| e.to_string())?;
+        let kind = c.begin_episode().map_err(|e| e.to_string())?;
+        let st = c.status();
+        log.event(&format!(
+            "run {}: iteration {} of the file, {} updates so far, R_tot {}",
+            kind.as_str(),
+            st.iteration,
+            st.updates,
+            st.r_tot
+        ));
+        self.controller = Some(c);
+        self.summary = None;
+        Ok(())
+    }
+
+    fn do_step(&mut self, _t: f64, h: f64, _log: &Logger) -> Result<(), StepError> {
+        if (h - SUPERVISORY_STEP).abs() > 1e-9 {
+            return Err(StepError::Error(format!(
+                "communicationStepSize {h} s: the controller acts every {SUPERVISORY_STEP} s (the reward's dt)"
+            )));
+        }
+        let c = self.controller.as_mut().ok_or_else(|| StepError::Error("no episode is running".into()))?;
+        c.step(&self.p.reals.obs).map_err(|e| StepError::Error(e.to_string()))?;
+        Ok(())
+    }
+
+    fn terminate(&mut self, log: &Logger) -> Result<(), String> {
+        let Some(c) = self.controller.as_mut() else { return Ok(()) };
+        if c.status().steps == 0 {
+            c.abort_episode();
+            log.event("terminated before the first step: nothing learned, nothing written");
+            return Ok(());
+        }
+        let s = c.finish_episode(&self.p.reals.obs).map_err(|e| e.to_string())?;
+        log.event(&format!(
+            "episode {} of iteration {}: return {}, accepted {}, R_tot {}, iteration {} complete {}, next run {}, saved {}",
+            s.run.as_str(),
+            s.run_iteration,
+            s.episode_return,
+            s.accepted,
+            s.r_tot,
+            s.iteration,
+            s.iteration_completed,
+            s.next_run.as_str(),
+            s.saved
+        ));
+        self.summary = Some(s);
+        Ok(())
+    }
+}
+
+fn apply_start(m: &mut ControllerFmu, v: &Var) -> Result<(), String> {
+    match v.start {
+        Start::Real(x) => m.set_real(v.vr, x),
+        Start::Integer(x) => m.set_integer(v.vr, x),
+        Start::String(s) => m.set_string(v.vr, s),
+        _ => Err(format!("internal: {} has no start value", v.name)),
+    }
+}
+
+export_fmu!(ControllerFmu);

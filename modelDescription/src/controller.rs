@@ -1,1 +1,77 @@
-//! HevController: filled in by the controller issue.
+//! HevController: the supervisory controller (SPEC section 5). Its powertrain constants (value references 100-120)
+//! describe the plant to ECMS and have the plant's names and defaults.
+
+use crate::powertrain_params::POWERTRAIN_PARAMETERS;
+use hevsim_fmi2::{variables, Capabilities, ModelDescription, Var, LOG_CATEGORIES};
+
+variables! {
+    pub mod vr;
+    static OWN = {
+        VEHICLE_SPEED = 0 => Var::real("vehicle_speed").input().unit("m/s").start_real(0.0).desc("Vehicle speed"),
+        TORQUE_DEMAND = 1 => Var::real("torque_demand").input().unit("N.m").start_real(0.0)
+            .desc("Driver's torque demand at the transmission input"),
+        SOC = 2 => Var::real("soc").input().start_real(0.6).desc("Battery state of charge"),
+        FUEL_RATE = 3 => Var::real("fuel_rate").input().unit("g/s").start_real(0.0)
+            .desc("Engine fuel rate over the step that just ended (reward of the previous action)"),
+        BATTERY_POWER = 4 => Var::real("battery_power").input().unit("W").start_real(0.0)
+            .desc("Battery power (positive = discharge) over the step that just ended"),
+        EM_TORQUE_CMD = 10 => Var::real("em_torque_cmd").output().unit("N.m")
+            .desc("EM torque command for the coming step"),
+        REWARD = 11 => Var::real("reward").output().desc("Reward of the previous action (paper eq. 28)"),
+        EPISODE_RETURN = 12 => Var::real("episode_return").output().desc("Sum of rewards of this run so far"),
+        R_TOT = 13 => Var::real("r_tot").output().desc("R_tot: the return an exploration run must beat (paper Table 2)"),
+        ITERATION = 14 => Var::integer("iteration").output().desc("Learning iterations completed (in the Q-table file)"),
+        UPDATES = 15 => Var::integer("updates").output().desc("Exploration runs accepted by the experience evaluation"),
+        RUN_KIND = 16 => Var::integer("run_kind").output()
+            .desc("What this run is: 0 exploration, 1 greedy (sets R_tot), 2 ECMS warm start, 3 evaluation (learning off), 4 ECMS baseline"),
+        IMPROVING = 17 => Var::boolean("improving").output()
+            .desc("episode_return > r_tot: at the end of an exploration run, whether it will update Q"),
+        Q_UPDATED = 18 => Var::boolean("q_updated").output()
+            .desc("After fmi2Terminate: whether this run updated the Q table"),
+        NEXT_RUN_GREEDY = 19 => Var::boolean("next_run_greedy").output()
+            .desc("After fmi2Terminate: the next run is the greedy run of this iteration"),
+        STRATEGY = 300 => Var::string("strategy").parameter().start_string("qlearning")
+            .desc("qlearning or ecms (ECMS baseline on a 1 N.m grid)"),
+        WARM_START = 301 => Var::string("warm_start").parameter().start_string("cold")
+            .desc("Q-learning initialisation: cold, ecms or heuristic"),
+        LEARNING = 302 => Var::string("learning").parameter().start_string("train")
+            .desc("train (paper Table 2 protocol through qtable_path) or off (greedy on the table, nothing written)"),
+        LEARNING_CONFIG = 303 => Var::string("learning_config").parameter().start_string("paper")
+            .desc("Named learning configuration: paper (Table 2 literally)"),
+        EPSILON = 304 => Var::real("epsilon").parameter().start_real(0.1).range(0.0, 1.0).desc("Exploration rate"),
+        ALPHA = 305 => Var::real("alpha").parameter().start_real(0.1).range(0.0, 1.0).desc("Learning rate"),
+        GAMMA = 306 => Var::real("gamma").parameter().start_real(1.0).range(0.0, 1.0).desc("Discount factor"),
+        SEED = 307 => Var::integer("seed").parameter().start_integer(1).min(0.0).desc("Random seed of the exploration"),
+        QTABLE_PATH = 308 => Var::string("qtable_path").parameter().start_string("")
+            .desc("File that keeps the Q table, R_tot and the iteration count between runs"),
+        S_DIS = 309 => Var::real("s_dis").parameter().start_real(3.0).min(0.0).desc("Discharge equivalence factor (eq. 26)"),
+        S_CHG = 310 => Var::real("s_chg").parameter().start_real(3.0).min(0.0).desc("Charge equivalence factor (eq. 26)"),
+        ETA_DIS = 311 => Var::real("eta_dis").parameter().start_real(0.95).range(0.01, 1.0).desc("Discharge efficiency (eq. 26)"),
+        ETA_CHG = 312 => Var::real("eta_chg").parameter().start_real(0.95).range(0.01, 1.0).desc("Charge efficiency (eq. 26)"),
+        MAPS_DIR = 313 => Var::string("maps_dir").parameter().start_string("")
+            .desc("Folder with the component maps ECMS uses; empty = the FMU's own resources"),
+    }
+}
+
+const N: usize = OWN.len() + POWERTRAIN_PARAMETERS.len();
+static ALL: [Var; N] = crate::concat(OWN, POWERTRAIN_PARAMETERS);
+
+pub static DESCRIPTION: ModelDescription = ModelDescription {
+    model_name: "HevController",
+    model_identifier: "HevController",
+    description: "Supervisory controller of a parallel HEV: warm-start tabular Q-learning (cold, ECMS or heuristic \
+                  start) and ECMS. One simulation run is one learning episode; see the README for the run protocol",
+    version: env!("CARGO_PKG_VERSION"),
+    author: "hevsim",
+    license: "MIT; component maps derived from NREL ADVISOR 2003 data and simses-lite (BSD-3-Clause), see resources/SOURCES.md",
+    capabilities: Capabilities {
+        can_handle_variable_communication_step_size: true,
+        can_interpolate_inputs: false,
+        max_output_derivative_order: 0,
+        can_get_and_set_fmu_state: false,
+        can_serialize_fmu_state: false,
+    },
+    log_categories: LOG_CATEGORIES,
+    default_experiment: Some((0.0, 1369.0, 1.0)),
+    variables: &ALL,
+};

@@ -1,6 +1,11 @@
-//! `cargo xtask fmus [--debug]`: builds the FMU cdylibs and writes target/fmu/<modelIdentifier>.fmu, each with
-//! binaries/linux64/<modelIdentifier>.so, the modelDescription.xml generated from its variable table, and
-//! resources/ (the component maps with their provenance).
+//! Project tasks.
+//!
+//! - `cargo xtask fmus [--debug]`: builds the FMU cdylibs and writes target/fmu/<modelIdentifier>.fmu, each with
+//!   binaries/linux64/<modelIdentifier>.so, the modelDescription.xml generated from its variable table, and
+//!   resources/ (the component maps with their provenance).
+//! - `cargo xtask test`: every test. Creates the Python environment the FMU tests need (.venv, from
+//!   tests/python/requirements.txt) if it is missing or stale, builds the FMUs, runs `cargo test --workspace
+//!   --release`, then the pytest harness in tests/python against target/fmu.
 
 use hevsim_fmi2::ModelDescription;
 use std::io::Write;
@@ -39,8 +44,25 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        Some("test") => match run_tests(&args[1..]) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("xtask test: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        Some("venv") => match python_env() {
+            Ok(py) => {
+                println!("{}", py.display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("xtask venv: {e}");
+                ExitCode::FAILURE
+            }
+        },
         _ => {
-            eprintln!("usage: cargo xtask fmus [--debug]");
+            eprintln!("usage: cargo xtask fmus [--debug] | cargo xtask test [pytest args] | cargo xtask venv");
             ExitCode::FAILURE
         }
     }
@@ -108,4 +130,53 @@ fn package(md: &ModelDescription, so: &Path, fmu: &Path) -> Result<(), String> {
     }
     zip.finish().map_err(|e| format!("{}: {e}", tmp.display()))?;
     std::fs::rename(&tmp, fmu).map_err(|e| format!("{}: {e}", fmu.display()))
+}
+
+fn run(cmd: &mut Command) -> Result<(), String> {
+    let shown = format!("{cmd:?}");
+    let status = cmd.status().map_err(|e| format!("cannot run {shown}: {e}"))?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err(format!("{shown} failed ({status})"))
+    }
+}
+
+/// The interpreter of the project's Python environment, created and brought up to date with
+/// tests/python/requirements.txt when needed (a stamp file records which requirements were installed).
+fn python_env() -> Result<PathBuf, String> {
+    let venv = std::env::var_os("HEVSIM_VENV").map(PathBuf::from).unwrap_or_else(|| root().join(".venv"));
+    let py = venv.join("bin/python");
+    let req = root().join("tests/python/requirements.txt");
+    let wanted = std::fs::read_to_string(&req).map_err(|e| format!("{}: {e}", req.display()))?;
+    let stamp = venv.join("hevsim-requirements.txt");
+    if std::fs::read_to_string(&stamp).ok().as_deref() == Some(wanted.as_str()) && py.exists() {
+        return Ok(py);
+    }
+    if !py.exists() {
+        let base = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
+        run(Command::new(base).args(["-m", "venv"]).arg(&venv))?;
+    }
+    run(Command::new(&py).args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check", "-r"]).arg(&req))?;
+    std::fs::write(&stamp, wanted).map_err(|e| format!("{}: {e}", stamp.display()))?;
+    Ok(py)
+}
+
+fn run_tests(pytest_args: &[String]) -> Result<(), String> {
+    let py = python_env()?;
+    build_fmus(false)?;
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    // HEVSIM_PYTHON: the interpreter whose libpython the master loads for pythonfmu FMUs, and that builds them.
+    run(Command::new(&cargo)
+        .args(["test", "--workspace", "--release"])
+        .env("HEVSIM_PYTHON", &py)
+        .env("HEVSIM_FMU_DIR", target_dir().join("fmu"))
+        .current_dir(root()))?;
+    run(Command::new(&py)
+        .args(["-m", "pytest", "-q", "tests/python"])
+        .args(pytest_args)
+        .env("HEVSIM_FMU_DIR", target_dir().join("fmu"))
+        .env("HEVSIM_PYTHON", &py)
+        .env("HEVSIM_ROOT", root())
+        .current_dir(root()))
 }

@@ -1,0 +1,418 @@
+//! The learning configuration: state bins, action set, learning rates, reward constants and heuristic rule, plus the
+//! state discretisation they define.
+//!
+//! A configuration has a `name` (the preset it started from, see [`QConfig::named`]); every value stays overridable
+//! and the Q-table file records every value, so the name alone is never trusted to describe a table.
+//!
+//! # Discretisation (nearest bin, midpoints go up)
+//!
+//! A speed or torque demand is mapped to the nearest bin value. Exactly at the midpoint between two bins the **upper**
+//! bin wins (round half up, like `f64::round` for positive numbers): 8 mph -> 16 mph, 150 N.m -> 200 N.m. The edges
+//! are the midpoints `(b_k + b_{k+1}) / 2`, computed for speed in mph and then converted with one multiplication by
+//! [`MPH_TO_MPS`], so an input of exactly `8.0 * MPH_TO_MPS` m/s is at the edge and goes up. Values below the first
+//! bin (negative speed, braking torque demand) take the first bin; values above the last bin take the last; NaN takes
+//! the first bin (the controller rejects NaN observations before they get here).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::ControlError;
+use crate::reward::RewardParams;
+
+/// Exact definition of the mile per hour: 1 mph = 0.44704 m/s.
+pub const MPH_TO_MPS: f64 = 0.44704;
+
+/// The heuristic warm start of the paper (Section III.B.1): Q = 0, then Q = `value` in every cell whose speed-bin
+/// value is below `speed_below_mph`, torque-demand-bin value above `torque_demand_above_nm` and action value at least
+/// `em_torque_at_least_nm`. Evaluated on bin and action values, not on raw signals.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HeuristicRule {
+    pub speed_below_mph: f64,
+    pub torque_demand_above_nm: f64,
+    pub em_torque_at_least_nm: f64,
+    pub value: f64,
+}
+
+impl Default for HeuristicRule {
+    fn default() -> Self {
+        HeuristicRule {
+            speed_below_mph: 20.0,
+            torque_demand_above_nm: 50.0,
+            em_torque_at_least_nm: 200.0,
+            value: 1.0,
+        }
+    }
+}
+
+/// A complete learning configuration. Defaults ([`QConfig::paper`]) are the paper's Table 2 and Section IV values.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct QConfig {
+    /// Preset this configuration started from ("paper"); informative, recorded in the Q-table file.
+    pub name: String,
+    /// Vehicle-speed bin values \[mph\], strictly increasing.
+    pub speed_bins_mph: Vec<f64>,
+    /// Torque-demand bin values \[N.m\], strictly increasing.
+    pub torque_bins_nm: Vec<f64>,
+    /// Action set: EM torque commands \[N.m\], strictly increasing.
+    pub actions_nm: Vec<f64>,
+    /// Index of the action that wins ties in the greedy argmax (see [`crate::qtable::QTable::greedy`]).
+    pub default_action: usize,
+    /// Learning rate alpha, in [0, 1].
+    pub alpha: f64,
+    /// Discount factor gamma, in [0, 1].
+    pub gamma: f64,
+    /// Exploration rate epsilon of the exploration runs, in [0, 1].
+    pub epsilon: f64,
+    /// Reward and equivalence-factor constants.
+    pub reward: RewardParams,
+    /// The heuristic warm-start table.
+    pub heuristic: HeuristicRule,
+}
+
+impl Default for QConfig {
+    fn default() -> Self {
+        QConfig::paper()
+    }
+}
+
+/// `n` values evenly spaced from `lo` to `hi` inclusive, computed as `lo + (hi - lo) * k / (n - 1)` so that both
+/// ends are exact.
+pub fn evenly_spaced(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    match n {
+        0 => Vec::new(),
+        1 => vec![lo],
+        _ => (0..n)
+            .map(|k| lo + (hi - lo) * k as f64 / (n - 1) as f64)
+            .collect(),
+    }
+}
+
+impl QConfig {
+    /// Names accepted by [`QConfig::named`]. New presets are added here and in `named`.
+    pub const PRESETS: &'static [&'static str] = &["paper"];
+
+    /// The paper, literally (Table 2, Section III and IV): speed bins {0,16,32,48,64} mph, torque-demand bins
+    /// {0,100,200,300,400} N.m, 20 EM torques evenly spaced from -100 to 250 N.m, default action 9 (65.79 N.m),
+    /// alpha 0.1, gamma 1.0, epsilon 0.1, S = 3, eta = 0.95, Q_LHV 42.6 MJ/kg, reward offset +1, dt 1 s.
+    pub fn paper() -> Self {
+        QConfig {
+            name: "paper".to_string(),
+            speed_bins_mph: vec![0.0, 16.0, 32.0, 48.0, 64.0],
+            torque_bins_nm: vec![0.0, 100.0, 200.0, 300.0, 400.0],
+            actions_nm: evenly_spaced(-100.0, 250.0, 20),
+            default_action: 9,
+            alpha: 0.1,
+            gamma: 1.0,
+            epsilon: 0.1,
+            reward: RewardParams::default(),
+            heuristic: HeuristicRule::default(),
+        }
+    }
+
+    /// The preset called `name`; an unknown name is an error listing the known ones.
+    pub fn named(name: &str) -> Result<Self, ControlError> {
+        match name {
+            "paper" => Ok(QConfig::paper()),
+            _ => Err(ControlError::setting(
+                "config",
+                name,
+                format!(
+                    "unknown learning configuration; known: {}",
+                    QConfig::PRESETS.join(", ")
+                ),
+            )),
+        }
+    }
+
+    pub fn n_speed_bins(&self) -> usize {
+        self.speed_bins_mph.len()
+    }
+
+    pub fn n_torque_bins(&self) -> usize {
+        self.torque_bins_nm.len()
+    }
+
+    /// Number of states: speed bins x torque-demand bins.
+    pub fn n_states(&self) -> usize {
+        self.n_speed_bins() * self.n_torque_bins()
+    }
+
+    pub fn n_actions(&self) -> usize {
+        self.actions_nm.len()
+    }
+
+    /// State index of a (speed bin, torque bin) pair: `speed_bin * n_torque_bins + torque_bin`.
+    pub fn state_index(&self, speed_bin: usize, torque_bin: usize) -> usize {
+        speed_bin * self.n_torque_bins() + torque_bin
+    }
+
+    /// (speed bin value \[mph\], torque bin value \[N.m\]) of a state index.
+    pub fn state_values(&self, state: usize) -> (f64, f64) {
+        let nt = self.n_torque_bins().max(1);
+        (
+            self.speed_bins_mph[state / nt],
+            self.torque_bins_nm[state % nt],
+        )
+    }
+
+    /// Check every value; the error names the first offending setting and its value.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        fn bins(name: &str, v: &[f64]) -> Result<(), ControlError> {
+            if v.is_empty() || v.len() > 1000 {
+                return Err(ControlError::setting(
+                    name,
+                    format!("{v:?}"),
+                    "needs 1 to 1000 values",
+                ));
+            }
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(ControlError::setting(
+                    name,
+                    format!("{v:?}"),
+                    "values must be finite",
+                ));
+            }
+            if v.windows(2).any(|w| w[0] >= w[1]) {
+                return Err(ControlError::setting(
+                    name,
+                    format!("{v:?}"),
+                    "values must be strictly increasing",
+                ));
+            }
+            Ok(())
+        }
+        fn unit(name: &str, x: f64, lo_open: bool) -> Result<(), ControlError> {
+            let ok = x.is_finite() && x <= 1.0 && if lo_open { x > 0.0 } else { x >= 0.0 };
+            if ok {
+                Ok(())
+            } else {
+                let range = if lo_open { "(0, 1]" } else { "[0, 1]" };
+                Err(ControlError::setting(
+                    name,
+                    x,
+                    format!("must be in {range}"),
+                ))
+            }
+        }
+        fn positive(name: &str, x: f64) -> Result<(), ControlError> {
+            if x.is_finite() && x > 0.0 {
+                Ok(())
+            } else {
+                Err(ControlError::setting(
+                    name,
+                    x,
+                    "must be a finite number > 0",
+                ))
+            }
+        }
+        fn finite(name: &str, x: f64) -> Result<(), ControlError> {
+            if x.is_finite() {
+                Ok(())
+            } else {
+                Err(ControlError::setting(name, x, "must be finite"))
+            }
+        }
+        if self.name.is_empty() {
+            return Err(ControlError::setting(
+                "config",
+                "",
+                "the configuration needs a name",
+            ));
+        }
+        bins("speed_bins_mph", &self.speed_bins_mph)?;
+        bins("torque_bins_nm", &self.torque_bins_nm)?;
+        bins("actions_nm", &self.actions_nm)?;
+        if self.default_action >= self.n_actions() {
+            return Err(ControlError::setting(
+                "default_action",
+                self.default_action,
+                format!("must be an action index below {}", self.n_actions()),
+            ));
+        }
+        unit("alpha", self.alpha, false)?;
+        unit("gamma", self.gamma, false)?;
+        unit("epsilon", self.epsilon, false)?;
+        let r = &self.reward;
+        if !(r.s_dis.is_finite() && r.s_dis >= 0.0) {
+            return Err(ControlError::setting(
+                "s_dis",
+                r.s_dis,
+                "must be a finite number >= 0",
+            ));
+        }
+        if !(r.s_chg.is_finite() && r.s_chg >= 0.0) {
+            return Err(ControlError::setting(
+                "s_chg",
+                r.s_chg,
+                "must be a finite number >= 0",
+            ));
+        }
+        unit("eta_dis", r.eta_dis, true)?;
+        unit("eta_chg", r.eta_chg, true)?;
+        positive("q_lhv", r.q_lhv_j_per_kg)?;
+        finite("reward_offset", r.offset)?;
+        positive("dt", r.dt_s)?;
+        let h = &self.heuristic;
+        finite("heuristic.speed_below_mph", h.speed_below_mph)?;
+        finite("heuristic.torque_demand_above_nm", h.torque_demand_above_nm)?;
+        finite("heuristic.em_torque_at_least_nm", h.em_torque_at_least_nm)?;
+        finite("heuristic.value", h.value)?;
+        Ok(())
+    }
+}
+
+/// The discretisation of a [`QConfig`] with its bin edges precomputed (no allocation, a few comparisons per call).
+/// Midpoints belong to the upper bin; see the module documentation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StateSpace {
+    speed_edges_mps: Vec<f64>,
+    torque_edges_nm: Vec<f64>,
+    n_torque: usize,
+}
+
+fn midpoints(bins: &[f64], scale: f64) -> Vec<f64> {
+    bins.windows(2)
+        .map(|w| (w[0] + w[1]) / 2.0 * scale)
+        .collect()
+}
+
+/// Bin index = number of edges at or below `x` (edges increasing). NaN compares false everywhere: bin 0.
+#[inline]
+fn bin_of(edges: &[f64], x: f64) -> usize {
+    let mut k = 0;
+    for &e in edges {
+        if x >= e {
+            k += 1;
+        } else {
+            break;
+        }
+    }
+    k
+}
+
+impl StateSpace {
+    pub fn new(config: &QConfig) -> Self {
+        StateSpace {
+            speed_edges_mps: midpoints(&config.speed_bins_mph, MPH_TO_MPS),
+            torque_edges_nm: midpoints(&config.torque_bins_nm, 1.0),
+            n_torque: config.n_torque_bins(),
+        }
+    }
+
+    /// Speed bin index of a vehicle speed \[m/s\].
+    #[inline]
+    pub fn speed_bin(&self, speed_mps: f64) -> usize {
+        bin_of(&self.speed_edges_mps, speed_mps)
+    }
+
+    /// Torque-demand bin index of a torque demand \[N.m\].
+    #[inline]
+    pub fn torque_bin(&self, torque_demand_nm: f64) -> usize {
+        bin_of(&self.torque_edges_nm, torque_demand_nm)
+    }
+
+    /// State index (`speed_bin * n_torque_bins + torque_bin`) of an observation.
+    #[inline]
+    pub fn state(&self, speed_mps: f64, torque_demand_nm: f64) -> usize {
+        self.speed_bin(speed_mps) * self.n_torque + self.torque_bin(torque_demand_nm)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_defaults() {
+        let c = QConfig::paper();
+        c.validate().unwrap();
+        assert_eq!(c.n_states(), 25);
+        assert_eq!(c.n_actions(), 20);
+        assert_eq!(c.actions_nm[0], -100.0);
+        assert_eq!(c.actions_nm[19], 250.0);
+        // step 350/19 = 18.421 N.m; index 9 = -100 + 9 * 350 / 19 = 65.789 N.m
+        assert!((c.actions_nm[9] - 65.789_473_684_210_5).abs() < 1e-12);
+        assert!((c.actions_nm[1] - c.actions_nm[0] - 18.421_052_631_578_95).abs() < 1e-12);
+        assert_eq!(c.default_action, 9);
+        assert_eq!(QConfig::named("paper").unwrap(), c);
+        let e = QConfig::named("nope").unwrap_err().to_string();
+        assert!(e.contains("nope") && e.contains("paper"), "{e}");
+    }
+
+    #[test]
+    fn speed_bins_at_and_around_edges_and_midpoints() {
+        let s = StateSpace::new(&QConfig::paper());
+        let mph = |x: f64| x * MPH_TO_MPS;
+        assert_eq!(s.speed_bin(0.0), 0);
+        assert_eq!(s.speed_bin(mph(7.99)), 0);
+        assert_eq!(
+            s.speed_bin(mph(8.0)),
+            1,
+            "midpoint 8 mph goes to the upper bin (16 mph)"
+        );
+        assert_eq!(s.speed_bin(mph(8.0) - 1e-9), 0);
+        assert_eq!(s.speed_bin(mph(16.0)), 1, "at a bin value");
+        assert_eq!(s.speed_bin(mph(23.99)), 1);
+        assert_eq!(s.speed_bin(mph(24.0)), 2);
+        assert_eq!(s.speed_bin(mph(32.0)), 2);
+        assert_eq!(s.speed_bin(mph(40.0)), 3);
+        assert_eq!(s.speed_bin(mph(55.99)), 3);
+        assert_eq!(s.speed_bin(mph(56.0)), 4);
+        assert_eq!(s.speed_bin(mph(64.0)), 4);
+        assert_eq!(s.speed_bin(mph(90.0)), 4, "above the top bin");
+        assert_eq!(s.speed_bin(1e300), 4);
+        assert_eq!(s.speed_bin(-3.0), 0, "negative speed");
+        assert_eq!(s.speed_bin(f64::NAN), 0);
+        // 10 m/s = 22.37 mph -> 16 mph; 11 m/s = 24.61 mph -> 32 mph
+        assert_eq!(s.speed_bin(10.0), 1);
+        assert_eq!(s.speed_bin(11.0), 2);
+    }
+
+    #[test]
+    fn torque_bins_at_and_around_edges_and_midpoints() {
+        let s = StateSpace::new(&QConfig::paper());
+        assert_eq!(s.torque_bin(0.0), 0);
+        assert_eq!(s.torque_bin(49.999), 0);
+        assert_eq!(s.torque_bin(50.0), 1, "midpoint goes up");
+        assert_eq!(s.torque_bin(100.0), 1);
+        assert_eq!(s.torque_bin(149.999), 1);
+        assert_eq!(s.torque_bin(150.0), 2);
+        assert_eq!(s.torque_bin(250.0), 3);
+        assert_eq!(s.torque_bin(349.0), 3);
+        assert_eq!(s.torque_bin(350.0), 4);
+        assert_eq!(s.torque_bin(400.0), 4);
+        assert_eq!(s.torque_bin(1000.0), 4, "above the top bin");
+        assert_eq!(s.torque_bin(-250.0), 0, "braking demand");
+        // state index = speed_bin * 5 + torque_bin
+        assert_eq!(s.state(8.0 * MPH_TO_MPS, 150.0), 5 + 2);
+        assert_eq!(s.state(100.0, 1000.0), 24);
+        assert_eq!(QConfig::paper().state_values(7), (16.0, 200.0));
+    }
+
+    #[test]
+    fn validation_names_setting_and_value() {
+        let mut c = QConfig::paper();
+        c.epsilon = 1.5;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("epsilon") && e.contains("1.5"), "{e}");
+        let mut c = QConfig::paper();
+        c.torque_bins_nm = vec![0.0, 100.0, 100.0];
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("torque_bins_nm"));
+        let mut c = QConfig::paper();
+        c.default_action = 20;
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("default_action"));
+        let mut c = QConfig::paper();
+        c.reward.eta_chg = 0.0;
+        assert!(c.validate().unwrap_err().to_string().contains("eta_chg"));
+        let mut c = QConfig::paper();
+        c.reward.dt_s = f64::NAN;
+        assert!(c.validate().unwrap_err().to_string().contains("dt"));
+    }
+}

@@ -1,0 +1,322 @@
+//! ECMS: at each step, the EM torque that minimises the equivalent fuel rate m_ice + m_bat (paper eq. 26, the same
+//! factors as the reward) over a candidate set, evaluated on a quasi-static model of the powertrain.
+//!
+//! The model is a trait so that the controller does not depend on the physics crate: the real implementation wraps
+//! `hevsim_powertrain` in a few lines, a third-party plant can be described by its own implementation, and tests
+//! use a mock. ECMS keeps its own gear estimate through [`PowertrainModel::select_gear`]; it never sees the plant's
+//! gear.
+//!
+//! # Selection rule
+//!
+//! 1. Only candidates the model reports `feasible` (and with finite values) are considered.
+//! 2. If some feasible candidate meets the torque demand, only those that meet it are considered: when the engine
+//!    alone cannot deliver the demand, a split that delivers it beats a cheaper one that does not.
+//! 3. Among those, the minimum of `fuel_rate / 1000 + m_bat(battery_power)` \[kg/s\].
+//! 4. Exact ties: the lowest |EM torque|; if still tied (-x and +x), the lower (negative, charging) torque.
+//! 5. If no candidate is feasible, the candidate of lowest |EM torque| (0 N.m on the fine grid): the plant's own
+//!    limits then decide.
+
+use crate::reward::RewardParams;
+
+/// The model's answer for one candidate EM torque.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Candidate {
+    /// Engine fuel rate \[g/s\].
+    pub fuel_rate_gps: f64,
+    /// Battery power \[W\], positive = discharge.
+    pub battery_power_w: f64,
+    /// The wheel torque demand is delivered with this split.
+    pub demand_met: bool,
+    /// The operating point respects the engine, EM and battery limits.
+    pub feasible: bool,
+}
+
+/// A quasi-static powertrain model for ECMS. Implement it over the same split the plant uses.
+pub trait PowertrainModel {
+    /// Gear at the start of an episode (1 by default).
+    fn initial_gear(&self) -> u8 {
+        1
+    }
+
+    /// Gear the shift schedule selects at `speed_mps` from `current_gear` (with its hysteresis).
+    fn select_gear(&self, speed_mps: f64, current_gear: u8) -> u8;
+
+    /// Operating point when the driver asks `torque_demand_nm` (at the engine shaft) and the supervisor commands
+    /// `em_torque_nm` (at the EM shaft), at `speed_mps` in `gear` with state of charge `soc`.
+    fn evaluate(
+        &self,
+        speed_mps: f64,
+        gear: u8,
+        torque_demand_nm: f64,
+        em_torque_nm: f64,
+        soc: f64,
+    ) -> Candidate;
+}
+
+impl<T: PowertrainModel + ?Sized> PowertrainModel for Box<T> {
+    fn initial_gear(&self) -> u8 {
+        (**self).initial_gear()
+    }
+    fn select_gear(&self, speed_mps: f64, current_gear: u8) -> u8 {
+        (**self).select_gear(speed_mps, current_gear)
+    }
+    fn evaluate(
+        &self,
+        speed_mps: f64,
+        gear: u8,
+        torque_demand_nm: f64,
+        em_torque_nm: f64,
+        soc: f64,
+    ) -> Candidate {
+        (**self).evaluate(speed_mps, gear, torque_demand_nm, em_torque_nm, soc)
+    }
+}
+
+/// Torques `k * step` for every integer k with `lo <= k * step <= hi` (anchored at 0, so 0 N.m is included whenever
+/// `lo <= 0 <= hi`). With the paper's span and 1 N.m: -100, -99, ..., 250 (351 candidates).
+pub fn fine_grid(lo: f64, hi: f64, step: f64) -> Vec<f64> {
+    if !(lo.is_finite() && hi.is_finite() && step.is_finite() && step > 0.0 && lo <= hi) {
+        return Vec::new();
+    }
+    let k0 = (lo / step).ceil() as i64;
+    let k1 = (hi / step).floor() as i64;
+    (k0..=k1).map(|k| k as f64 * step).collect()
+}
+
+/// An ECMS chooser over a fixed candidate set, with its own gear estimate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ecms {
+    torques: Vec<f64>,
+    params: RewardParams,
+    gear: u8,
+    fallback: usize,
+}
+
+impl Ecms {
+    /// ECMS over `torques` \[N.m\] (must be non-empty) with the equivalence factors of `params`.
+    pub fn new(torques: Vec<f64>, params: RewardParams) -> Self {
+        let fallback = lowest_abs(&torques);
+        Ecms {
+            torques,
+            params,
+            gear: 1,
+            fallback,
+        }
+    }
+
+    /// The candidate torques \[N.m\].
+    pub fn torques(&self) -> &[f64] {
+        &self.torques
+    }
+
+    /// The gear ECMS currently assumes.
+    pub fn gear(&self) -> u8 {
+        self.gear
+    }
+
+    /// Start of an episode: back to the model's initial gear.
+    pub fn reset(&mut self, model: &dyn PowertrainModel) {
+        self.gear = model.initial_gear();
+    }
+
+    /// Index in [`Ecms::torques`] of the chosen EM torque (see the module's selection rule). Advances the gear
+    /// estimate first.
+    pub fn choose(
+        &mut self,
+        model: &dyn PowertrainModel,
+        speed_mps: f64,
+        torque_demand_nm: f64,
+        soc: f64,
+    ) -> usize {
+        self.gear = model.select_gear(speed_mps, self.gear);
+        // (meets demand, cost, |T|, T) compared lexicographically
+        let mut best: Option<(usize, bool, f64)> = None;
+        for (i, &t) in self.torques.iter().enumerate() {
+            let c = model.evaluate(speed_mps, self.gear, torque_demand_nm, t, soc);
+            if !c.feasible {
+                continue;
+            }
+            let cost = self
+                .params
+                .equivalent_fuel_rate_kgps(c.fuel_rate_gps, c.battery_power_w);
+            if !cost.is_finite() {
+                continue;
+            }
+            let better = match best {
+                None => true,
+                Some((b, b_met, b_cost)) => {
+                    if c.demand_met != b_met {
+                        c.demand_met
+                    } else if cost != b_cost {
+                        cost < b_cost
+                    } else {
+                        let (ta, tb) = (t.abs(), self.torques[b].abs());
+                        ta < tb || (ta == tb && t < self.torques[b])
+                    }
+                }
+            };
+            if better {
+                best = Some((i, c.demand_met, cost));
+            }
+        }
+        best.map_or(self.fallback, |b| b.0)
+    }
+
+    /// The chosen EM torque \[N.m\] itself.
+    pub fn choose_torque(
+        &mut self,
+        model: &dyn PowertrainModel,
+        speed_mps: f64,
+        torque_demand_nm: f64,
+        soc: f64,
+    ) -> f64 {
+        let i = self.choose(model, speed_mps, torque_demand_nm, soc);
+        self.torques.get(i).copied().unwrap_or(0.0)
+    }
+}
+
+fn lowest_abs(torques: &[f64]) -> usize {
+    let mut best = 0;
+    for (i, &t) in torques.iter().enumerate() {
+        let b = torques[best];
+        if t.abs() < b.abs() || (t.abs() == b.abs() && t < b) {
+            best = i;
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::Cell;
+
+    /// A toy powertrain checkable by hand. Engine: fuel = 0.01 g/s per N.m of engine torque, plus 0.5 g/s when
+    /// running (torque > 0); at most 100 N.m. Engine torque = demand - EM torque. EM: battery power = 100 W per N.m
+    /// (both directions, no losses); feasible for |T_em| <= 150 N.m. Gear: 1 below 5 m/s, else 2.
+    struct Toy {
+        gears_seen: Cell<u8>,
+    }
+
+    impl PowertrainModel for Toy {
+        fn select_gear(&self, speed_mps: f64, _current: u8) -> u8 {
+            if speed_mps < 5.0 {
+                1
+            } else {
+                2
+            }
+        }
+        fn evaluate(&self, _v: f64, gear: u8, demand: f64, em: f64, _soc: f64) -> Candidate {
+            self.gears_seen.set(gear);
+            let t_ice_wanted = demand - em;
+            let t_ice = t_ice_wanted.clamp(0.0, 100.0);
+            let fuel = if t_ice > 0.0 { 0.5 + 0.01 * t_ice } else { 0.0 };
+            Candidate {
+                fuel_rate_gps: fuel,
+                battery_power_w: 100.0 * em,
+                demand_met: t_ice_wanted <= 100.0,
+                feasible: em.abs() <= 150.0,
+            }
+        }
+    }
+
+    fn toy() -> Toy {
+        Toy {
+            gears_seen: Cell::new(0),
+        }
+    }
+
+    #[test]
+    fn fine_grid_includes_zero() {
+        let g = fine_grid(-100.0, 250.0, 1.0);
+        assert_eq!(g.len(), 351);
+        assert_eq!(g[0], -100.0);
+        assert_eq!(g[100], 0.0);
+        assert_eq!(g[350], 250.0);
+        assert_eq!(fine_grid(-7.5, 7.5, 5.0), vec![-5.0, 0.0, 5.0]);
+        assert!(fine_grid(1.0, 0.0, 1.0).is_empty());
+    }
+
+    #[test]
+    fn picks_the_hand_computed_minimum() {
+        // Demand 60 N.m, candidates {-20, 0, 30, 60}.
+        // cost(T) = fuel/1000 + m_bat, m_bat = 3/0.95*P/42.6e6 (P>0) or 3*0.95*P/42.6e6 (P<=0), P = 100 T
+        //  T=-20: engine 80 N.m -> 1.3 g/s = 1.3e-3; P=-2000 -> -1.3380e-4; total 1.16620e-3
+        //  T=0:   engine 60 -> 1.1e-3; total 1.1e-3
+        //  T=30:  engine 30 -> 0.8e-3; P=3000 -> +2.2239e-4; total 1.02239e-3
+        //  T=60:  engine off -> 0; P=6000 -> 4.4477e-4; total 4.4477e-4   <- minimum
+        let m = toy();
+        let mut e = Ecms::new(vec![-20.0, 0.0, 30.0, 60.0], RewardParams::default());
+        e.reset(&m);
+        assert_eq!(e.choose(&m, 10.0, 60.0, 0.6), 3);
+        assert_eq!(e.gear(), 2);
+        assert_eq!(m.gears_seen.get(), 2, "evaluated in the gear ECMS tracked");
+        // With expensive battery (S_dis = 20): T=60 costs 20/0.95*6000/42.6e6 = 2.9654e-3, T=30: 0.8e-3 + 1.4826e-3
+        // = 2.2826e-3, T=0: 1.1e-3, T=-20: 1.3e-3 - 1.3380e-4 = 1.1662e-3 -> T=0 (index 1).
+        let p = RewardParams {
+            s_dis: 20.0,
+            ..RewardParams::default()
+        };
+        let mut e = Ecms::new(vec![-20.0, 0.0, 30.0, 60.0], p);
+        assert_eq!(e.choose(&m, 10.0, 60.0, 0.6), 1);
+    }
+
+    #[test]
+    fn prefers_meeting_the_demand() {
+        // Demand 180 N.m: the engine gives at most 100 N.m, so T_em >= 80 is needed.
+        // T=0: engine 100 (saturated), 1.5e-3 kg/s, demand NOT met -- cheapest of all but rejected.
+        // T=80: engine 100, 1.5e-3 + 3/0.95*8000/42.6e6 = 1.5e-3 + 5.9303e-4 = 2.0930e-3, met.
+        // T=120: engine 60, 1.1e-3 + 3/0.95*12000/42.6e6 = 1.1e-3 + 8.8955e-4 = 1.98955e-3, met  <- chosen
+        // T=200: infeasible (|T| > 150) although it would be cheaper still.
+        let m = toy();
+        let mut e = Ecms::new(vec![0.0, 80.0, 120.0, 200.0], RewardParams::default());
+        assert_eq!(e.choose(&m, 3.0, 180.0, 0.6), 2);
+        assert_eq!(e.gear(), 1);
+        // If nothing meets the demand, the cheapest feasible one: {0, 40}: T=0 1.5e-3, T=40: 1.5e-3 + 2.965e-4 -> 0
+        let mut e = Ecms::new(vec![40.0, 0.0], RewardParams::default());
+        assert_eq!(e.choose(&m, 3.0, 300.0, 0.6), 1);
+        // Nothing feasible: lowest |T|
+        let mut e = Ecms::new(vec![-200.0, 170.0, 160.0], RewardParams::default());
+        assert_eq!(e.choose(&m, 3.0, 50.0, 0.6), 2);
+    }
+
+    #[test]
+    fn ties_go_to_lowest_abs_torque_then_negative() {
+        struct Flat;
+        impl PowertrainModel for Flat {
+            fn select_gear(&self, _: f64, g: u8) -> u8 {
+                g
+            }
+            fn evaluate(&self, _: f64, _: u8, _: f64, _: f64, _: f64) -> Candidate {
+                Candidate {
+                    fuel_rate_gps: 1.0,
+                    battery_power_w: 0.0,
+                    demand_met: true,
+                    feasible: true,
+                }
+            }
+        }
+        let mut e = Ecms::new(
+            vec![-30.0, 20.0, -10.0, 10.0, 40.0],
+            RewardParams::default(),
+        );
+        assert_eq!(
+            e.choose(&Flat, 1.0, 10.0, 0.5),
+            2,
+            "-10 and +10 tie on |T|: -10"
+        );
+        let mut e = Ecms::new(fine_grid(-100.0, 250.0, 1.0), RewardParams::default());
+        assert_eq!(e.choose_torque(&Flat, 1.0, 10.0, 0.5), 0.0);
+    }
+
+    #[test]
+    fn fine_grid_minimum_of_the_toy() {
+        // Demand 60, 1 N.m grid: for 0 < T < 60 the engine runs: cost = (0.5 + 0.01 (60-T))e-3 + 3/0.95*100T/42.6e6,
+        // d/dT = -1e-5 + 7.413e-6 < 0, so decreasing up to T = 59 (cost 0.51e-3 + 4.3733e-4 = 9.4733e-4);
+        // at T = 60 the engine is off: 4.4477e-4; above 60 the engine stays off (torque clamped at 0) and the
+        // battery cost grows. Charging (T < 0) costs more fuel. Minimum: T = 60.
+        let m = toy();
+        let mut e = Ecms::new(fine_grid(-100.0, 250.0, 1.0), RewardParams::default());
+        assert_eq!(e.choose_torque(&m, 10.0, 60.0, 0.6), 60.0);
+    }
+}

@@ -1,0 +1,819 @@
+//! The Q-table file: the whole [`LearningState`] in human-readable JSON, written atomically, versioned, and checked
+//! on load so that a corrupt or mismatched file is an error, never a silent reset.
+//!
+//! # Format (`hevsim-qtable`, version 1)
+//!
+//! ```json
+//! {
+//!   "format": "hevsim-qtable",
+//!   "version": 1,
+//!   "config": {
+//!     "name": "paper",
+//!     "speed_bins_mph": [0.0, 16.0, 32.0, 48.0, 64.0],
+//!     "torque_bins_nm": [0.0, 100.0, 200.0, 300.0, 400.0],
+//!     "actions_nm": [-100.0, -81.57894736842105, ..., 250.0],
+//!     "default_action": 9,
+//!     "alpha": 0.1,
+//!     "gamma": 1.0,
+//!     "epsilon": 0.1,
+//!     "reward": {"s_dis": 3.0, "s_chg": 3.0, "eta_dis": 0.95, "eta_chg": 0.95,
+//!                "q_lhv_j_per_kg": 42600000.0, "offset": 1.0, "dt_s": 1.0},
+//!     "heuristic": {"speed_below_mph": 20.0, "torque_demand_above_nm": 50.0,
+//!                   "em_torque_at_least_nm": 200.0, "value": 1.0}
+//!   },
+//!   "warm_start": "cold",
+//!   "seed": 1,
+//!   "r_tot": 1369.12,
+//!   "iteration": 12,
+//!   "next_run": "exploration",
+//!   "updates": 3,
+//!   "q": [
+//!     {"state": 0, "speed_mph": 0.0, "torque_nm": 0.0, "values": [0.0, ..., 0.0]},
+//!     ...
+//!   ]
+//! }
+//! ```
+//!
+//! - `config` is the learning configuration the table was learned with ([`QConfig`]; units in the key names).
+//! - `warm_start` is `"cold"`, `"ecms"` or `"heuristic"`; `seed` the training seed (an unsigned 64-bit integer).
+//! - `r_tot` is the experience-evaluation criterion (return of the last greedy run, 0 before the first);
+//!   `iteration` the number of completed iterations; `next_run` `"exploration"` or `"greedy"`; `updates` the number
+//!   of accepted experiences.
+//! - `q` has one row per state, in state order `state = speed_bin * n_torque_bins + torque_bin`, each labelled with
+//!   its bin values, and one value per action in the order of `config.actions_nm`.
+//! - Numbers are written in the shortest form that reads back to the same f64, so a save/load round trip is exact.
+//!   Non-finite values cannot be written (saving refuses) and are rejected on load.
+//!
+//! Reading checks, in this order, and reports the file and the problem: readable JSON (else "not valid JSON",
+//! e.g. truncated); `format` and `version`; the fields and their types; a valid `config`; one row per state with
+//! the right labels and one finite value per action. [`load_compatible`] then compares the file with the
+//! controller's settings: the state/action layout (`speed_bins_mph`, `torque_bins_nm`, `actions_nm`) must always
+//! match; when training continues, every learning setting (config name, default action, alpha, gamma, epsilon,
+//! reward constants, heuristic rule, warm start, seed) must match too, since mixing them would make one table out of
+//! two experiments. The error names the field and both values.
+//!
+//! Writing is atomic: the text goes to a temporary file `.<name>.<pid>.tmp` in the same directory, which is
+//! fsynced, renamed over the target, and the directory is fsynced. A crash at any point leaves either the old file
+//! or the new one, never a mixture (a stale temporary file may remain; the next save overwrites it).
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::config::QConfig;
+use crate::error::ControlError;
+use crate::learning::{LearningState, NextRun, WarmStart};
+use crate::qtable::QTable;
+
+/// Value of the `format` field.
+pub const FORMAT: &str = "hevsim-qtable";
+/// The version this build writes and reads.
+pub const VERSION: u64 = 1;
+
+fn num(x: f64) -> String {
+    serde_json::to_string(&x).unwrap_or_else(|_| "null".to_string())
+}
+
+fn str_lit(s: &str) -> String {
+    serde_json::to_string(s).unwrap_or_else(|_| "\"\"".to_string())
+}
+
+fn num_list(v: &[f64]) -> String {
+    let items: Vec<String> = v.iter().map(|&x| num(x)).collect();
+    format!("[{}]", items.join(", "))
+}
+
+/// The file text of a learning state. Errors (the problem, without the path) if a value is not finite.
+pub fn to_json(state: &LearningState) -> Result<String, String> {
+    let c = &state.config;
+    let r = &c.reward;
+    let h = &c.heuristic;
+    if !state.r_tot.is_finite() {
+        return Err(format!("r_tot = {} is not finite", state.r_tot));
+    }
+    if let Some(i) = state.q.values().iter().position(|v| !v.is_finite()) {
+        let n = state.q.n_actions().max(1);
+        return Err(format!(
+            "Q value of state {} action {} is {} (not finite)",
+            i / n,
+            i % n,
+            state.q.values()[i]
+        ));
+    }
+    if state.q.n_states() != c.n_states() || state.q.n_actions() != c.n_actions() {
+        return Err(format!(
+            "the Q table is {} x {} but the configuration has {} states x {} actions",
+            state.q.n_states(),
+            state.q.n_actions(),
+            c.n_states(),
+            c.n_actions()
+        ));
+    }
+    let mut out = String::with_capacity(1024 + 32 * state.q.values().len());
+    out.push_str("{\n");
+    out.push_str(&format!("  \"format\": {},\n", str_lit(FORMAT)));
+    out.push_str(&format!("  \"version\": {VERSION},\n"));
+    out.push_str("  \"config\": {\n");
+    out.push_str(&format!("    \"name\": {},\n", str_lit(&c.name)));
+    out.push_str(&format!(
+        "    \"speed_bins_mph\": {},\n",
+        num_list(&c.speed_bins_mph)
+    ));
+    out.push_str(&format!(
+        "    \"torque_bins_nm\": {},\n",
+        num_list(&c.torque_bins_nm)
+    ));
+    out.push_str(&format!(
+        "    \"actions_nm\": {},\n",
+        num_list(&c.actions_nm)
+    ));
+    out.push_str(&format!("    \"default_action\": {},\n", c.default_action));
+    out.push_str(&format!("    \"alpha\": {},\n", num(c.alpha)));
+    out.push_str(&format!("    \"gamma\": {},\n", num(c.gamma)));
+    out.push_str(&format!("    \"epsilon\": {},\n", num(c.epsilon)));
+    out.push_str(&format!(
+        "    \"reward\": {{\"s_dis\": {}, \"s_chg\": {}, \"eta_dis\": {}, \"eta_chg\": {}, \"q_lhv_j_per_kg\": {}, \"offset\": {}, \"dt_s\": {}}},\n",
+        num(r.s_dis),
+        num(r.s_chg),
+        num(r.eta_dis),
+        num(r.eta_chg),
+        num(r.q_lhv_j_per_kg),
+        num(r.offset),
+        num(r.dt_s)
+    ));
+    out.push_str(&format!(
+        "    \"heuristic\": {{\"speed_below_mph\": {}, \"torque_demand_above_nm\": {}, \"em_torque_at_least_nm\": {}, \"value\": {}}}\n",
+        num(h.speed_below_mph),
+        num(h.torque_demand_above_nm),
+        num(h.em_torque_at_least_nm),
+        num(h.value)
+    ));
+    out.push_str("  },\n");
+    out.push_str(&format!(
+        "  \"warm_start\": {},\n",
+        str_lit(state.warm_start.as_str())
+    ));
+    out.push_str(&format!("  \"seed\": {},\n", state.seed));
+    out.push_str(&format!("  \"r_tot\": {},\n", num(state.r_tot)));
+    out.push_str(&format!("  \"iteration\": {},\n", state.iteration));
+    out.push_str(&format!(
+        "  \"next_run\": {},\n",
+        str_lit(state.next_run.as_str())
+    ));
+    out.push_str(&format!("  \"updates\": {},\n", state.updates));
+    out.push_str("  \"q\": [\n");
+    let ns = state.q.n_states();
+    for s in 0..ns {
+        let (v, t) = c.state_values(s);
+        out.push_str(&format!(
+            "    {{\"state\": {s}, \"speed_mph\": {}, \"torque_nm\": {}, \"values\": {}}}{}\n",
+            num(v),
+            num(t),
+            num_list(state.q.row(s)),
+            if s + 1 < ns { "," } else { "" }
+        ));
+    }
+    out.push_str("  ]\n}\n");
+    Ok(out)
+}
+
+#[derive(Deserialize)]
+struct FileV1 {
+    config: QConfig,
+    warm_start: String,
+    seed: u64,
+    r_tot: Option<f64>,
+    iteration: u64,
+    next_run: String,
+    updates: u64,
+    q: Vec<RowV1>,
+}
+
+#[derive(Deserialize)]
+struct RowV1 {
+    state: usize,
+    speed_mph: f64,
+    torque_nm: f64,
+    values: Vec<Option<f64>>,
+}
+
+/// Parse file text into a learning state; the error is the problem (without the path).
+pub fn from_json(text: &str) -> Result<LearningState, String> {
+    if text.trim().is_empty() {
+        return Err("the file is empty".to_string());
+    }
+    let value: serde_json::Value = serde_json::from_str(text)
+        .map_err(|e| format!("not valid JSON (truncated or corrupt?): {e}"))?;
+    let format = value.get("format").and_then(|f| f.as_str());
+    if format != Some(FORMAT) {
+        let found = value
+            .get("format")
+            .map_or("missing".to_string(), |f| f.to_string());
+        return Err(format!(
+            "not a hevsim Q-table: `format` is {found}, expected \"{FORMAT}\""
+        ));
+    }
+    match value.get("version").and_then(|v| v.as_u64()) {
+        Some(VERSION) => {}
+        _ => {
+            let found = value
+                .get("version")
+                .map_or("missing".to_string(), |v| v.to_string());
+            return Err(format!(
+                "`version` {found} is not supported (this build reads version {VERSION})"
+            ));
+        }
+    }
+    let file: FileV1 = serde_json::from_value(value).map_err(|e| format!("bad contents: {e}"))?;
+    let config = file.config;
+    config
+        .validate()
+        .map_err(|e| format!("bad `config`: {e}"))?;
+    let warm_start: WarmStart = file
+        .warm_start
+        .parse()
+        .map_err(|e| format!("bad contents: {e}"))?;
+    let next_run: NextRun = file
+        .next_run
+        .parse()
+        .map_err(|e| format!("bad contents: {e}"))?;
+    let r_tot = match file.r_tot {
+        Some(x) if x.is_finite() => x,
+        _ => {
+            return Err(
+                "`r_tot` is missing or null (non-finite values are not allowed)".to_string(),
+            )
+        }
+    };
+    let (ns, na) = (config.n_states(), config.n_actions());
+    if file.q.len() != ns {
+        return Err(format!(
+            "`q` has {} rows, the configuration has {ns} states ({} speed bins x {} torque bins)",
+            file.q.len(),
+            config.n_speed_bins(),
+            config.n_torque_bins()
+        ));
+    }
+    let mut values = Vec::with_capacity(ns * na);
+    for (s, row) in file.q.iter().enumerate() {
+        let (v, t) = config.state_values(s);
+        if row.state != s || row.speed_mph != v || row.torque_nm != t {
+            return Err(format!(
+                "`q` row {s} is labelled state {} ({} mph, {} N.m), expected state {s} ({v} mph, {t} N.m)",
+                row.state, row.speed_mph, row.torque_nm
+            ));
+        }
+        if row.values.len() != na {
+            return Err(format!(
+                "`q` row {s} has {} values, the configuration has {na} actions",
+                row.values.len()
+            ));
+        }
+        for (a, x) in row.values.iter().enumerate() {
+            match x {
+                Some(x) if x.is_finite() => values.push(*x),
+                _ => {
+                    return Err(format!(
+                        "`q` row {s} value {a} is null (non-finite values are not allowed)"
+                    ))
+                }
+            }
+        }
+    }
+    let q =
+        QTable::from_values(ns, na, values).ok_or_else(|| "internal: Q table size".to_string())?;
+    Ok(LearningState {
+        config,
+        warm_start,
+        seed: file.seed,
+        q,
+        r_tot,
+        iteration: file.iteration,
+        next_run,
+        updates: file.updates,
+    })
+}
+
+/// Read a Q-table file. Every problem is an error naming the file.
+pub fn load(path: &Path) -> Result<LearningState, ControlError> {
+    let bytes = fs::read(path).map_err(|e| ControlError::io(path, "read Q-table file", &e))?;
+    let text = std::str::from_utf8(&bytes)
+        .map_err(|e| ControlError::file(path, format!("not UTF-8 text: {e}")))?;
+    from_json(text).map_err(|p| ControlError::file(path, p))
+}
+
+/// Read the Q-table file at `path` for a controller with `config`, `warm_start` and `seed`: `Ok(None)` if there is
+/// no file; an error if it is unusable or learned with another state/action layout; with `continue_training`, also
+/// an error if any learning setting differs (the message names the field and both values).
+pub fn load_compatible(
+    path: &Path,
+    config: &QConfig,
+    warm_start: WarmStart,
+    seed: u64,
+    continue_training: bool,
+) -> Result<Option<LearningState>, ControlError> {
+    match fs::metadata(path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(ControlError::io(path, "read Q-table file", &e)),
+        Ok(m) if m.is_dir() => return Err(ControlError::file(path, "is a directory, not a file")),
+        Ok(_) => {}
+    }
+    let st = load(path)?;
+    let fc = &st.config;
+    let mismatch = |field: &str, file: String, ours: String, why: &str| {
+        ControlError::file(
+            path,
+            format!("was learned with `{field}` = {file}, this controller has {ours}; {why}"),
+        )
+    };
+    const LAYOUT: &str = "the table has another state/action layout";
+    if fc.speed_bins_mph != config.speed_bins_mph {
+        return Err(mismatch(
+            "speed_bins_mph",
+            format!("{:?}", fc.speed_bins_mph),
+            format!("{:?}", config.speed_bins_mph),
+            LAYOUT,
+        ));
+    }
+    if fc.torque_bins_nm != config.torque_bins_nm {
+        return Err(mismatch(
+            "torque_bins_nm",
+            format!("{:?}", fc.torque_bins_nm),
+            format!("{:?}", config.torque_bins_nm),
+            LAYOUT,
+        ));
+    }
+    if fc.actions_nm != config.actions_nm {
+        return Err(mismatch(
+            "actions_nm",
+            format!("{:?}", fc.actions_nm),
+            format!("{:?}", config.actions_nm),
+            LAYOUT,
+        ));
+    }
+    if continue_training {
+        const MIX: &str = "continuing its training with other settings would mix two experiments \
+                           (use another qtable_path, or learning = \"off\" to only use the table)";
+        let (r0, r1) = (&fc.reward, &config.reward);
+        let (h0, h1) = (&fc.heuristic, &config.heuristic);
+        let reals = [
+            ("alpha", fc.alpha, config.alpha),
+            ("gamma", fc.gamma, config.gamma),
+            ("epsilon", fc.epsilon, config.epsilon),
+            ("s_dis", r0.s_dis, r1.s_dis),
+            ("s_chg", r0.s_chg, r1.s_chg),
+            ("eta_dis", r0.eta_dis, r1.eta_dis),
+            ("eta_chg", r0.eta_chg, r1.eta_chg),
+            ("q_lhv", r0.q_lhv_j_per_kg, r1.q_lhv_j_per_kg),
+            ("reward_offset", r0.offset, r1.offset),
+            ("dt", r0.dt_s, r1.dt_s),
+            (
+                "heuristic.speed_below_mph",
+                h0.speed_below_mph,
+                h1.speed_below_mph,
+            ),
+            (
+                "heuristic.torque_demand_above_nm",
+                h0.torque_demand_above_nm,
+                h1.torque_demand_above_nm,
+            ),
+            (
+                "heuristic.em_torque_at_least_nm",
+                h0.em_torque_at_least_nm,
+                h1.em_torque_at_least_nm,
+            ),
+            ("heuristic.value", h0.value, h1.value),
+        ];
+        for (field, a, b) in reals {
+            if a != b {
+                return Err(mismatch(field, num(a), num(b), MIX));
+            }
+        }
+        if fc.name != config.name {
+            return Err(mismatch(
+                "config",
+                str_lit(&fc.name),
+                str_lit(&config.name),
+                MIX,
+            ));
+        }
+        if fc.default_action != config.default_action {
+            return Err(mismatch(
+                "default_action",
+                fc.default_action.to_string(),
+                config.default_action.to_string(),
+                MIX,
+            ));
+        }
+        if st.warm_start != warm_start {
+            return Err(mismatch(
+                "warm_start",
+                str_lit(st.warm_start.as_str()),
+                str_lit(warm_start.as_str()),
+                MIX,
+            ));
+        }
+        if st.seed != seed {
+            return Err(mismatch("seed", st.seed.to_string(), seed.to_string(), MIX));
+        }
+    }
+    Ok(Some(st))
+}
+
+/// Write the learning state to `path` atomically (see the module documentation).
+pub fn save(path: &Path, state: &LearningState) -> Result<(), ControlError> {
+    let text =
+        to_json(state).map_err(|p| ControlError::file(path, format!("refusing to write: {p}")))?;
+    write_atomic(path, text.as_bytes(), None)
+}
+
+/// The directory a file path lives in ("." for a bare file name).
+fn parent_dir(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+/// The temporary file used while writing `path`.
+pub(crate) fn temp_path(path: &Path) -> Result<PathBuf, ControlError> {
+    let name = path
+        .file_name()
+        .ok_or_else(|| ControlError::file(path, "is not a file path (no file name)"))?;
+    let mut tmp = std::ffi::OsString::from(".");
+    tmp.push(name);
+    tmp.push(format!(".{}.tmp", std::process::id()));
+    Ok(parent_dir(path).join(tmp))
+}
+
+/// Check, without writing anything, that `path` could be saved: its directory exists and is a directory, and the
+/// path is not a directory. Lets a training run fail at its start rather than after a whole drive cycle.
+pub fn check_writable(path: &Path) -> Result<(), ControlError> {
+    temp_path(path)?;
+    let dir = parent_dir(path);
+    match fs::metadata(&dir) {
+        Err(e) => {
+            return Err(ControlError::io(
+                path,
+                "write Q-table file (its directory)",
+                &e,
+            ))
+        }
+        Ok(m) if !m.is_dir() => {
+            return Err(ControlError::Io {
+                path: path.to_path_buf(),
+                operation: "write Q-table file",
+                error: format!("`{}` is not a directory", dir.display()),
+            })
+        }
+        Ok(_) => {}
+    }
+    if let Ok(m) = fs::metadata(path) {
+        if m.is_dir() {
+            return Err(ControlError::file(path, "is a directory, not a file"));
+        }
+    }
+    Ok(())
+}
+
+/// Write `bytes` to `path` through a temporary file + fsync + rename + directory fsync. `crash_after = Some(n)`
+/// (tests only) stops after writing n bytes of the temporary file, as a crash would, and returns an error.
+pub(crate) fn write_atomic(
+    path: &Path,
+    bytes: &[u8],
+    crash_after: Option<usize>,
+) -> Result<(), ControlError> {
+    const OP: &str = "write Q-table file";
+    let tmp = temp_path(path)?;
+    let mut f = fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .open(&tmp)
+        .map_err(|e| ControlError::io(path, OP, &e))?;
+    if let Some(n) = crash_after {
+        let n = n.min(bytes.len());
+        f.write_all(&bytes[..n])
+            .map_err(|e| ControlError::io(path, OP, &e))?;
+        let _ = f.sync_all();
+        return Err(ControlError::Usage(format!(
+            "simulated crash after writing {n} bytes of {}",
+            tmp.display()
+        )));
+    }
+    let written = f.write_all(bytes).and_then(|_| f.sync_all());
+    drop(f);
+    if let Err(e) = written.and_then(|_| fs::rename(&tmp, path)) {
+        let _ = fs::remove_file(&tmp);
+        return Err(ControlError::io(path, OP, &e));
+    }
+    #[cfg(unix)]
+    {
+        if let Ok(d) = fs::File::open(parent_dir(path)) {
+            d.sync_all()
+                .map_err(|e| ControlError::io(path, "sync the directory of Q-table file", &e))?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::qtable::Transition;
+    use std::sync::atomic::{AtomicU32, Ordering};
+
+    fn scratch(name: &str) -> PathBuf {
+        static N: AtomicU32 = AtomicU32::new(0);
+        let d = std::env::temp_dir().join(format!(
+            "hevsim-control-{}-{}-{name}",
+            std::process::id(),
+            N.fetch_add(1, Ordering::SeqCst)
+        ));
+        let _ = fs::remove_dir_all(&d);
+        fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    /// A state with awkward values (many digits, tiny, huge, negative) after some learning.
+    fn learned() -> LearningState {
+        let mut st = LearningState::new(QConfig::paper(), WarmStart::Heuristic, u64::MAX - 3);
+        let ep: Vec<Transition> = (0..500)
+            .map(|j| Transition {
+                s: (j * 7 % 25) as u32,
+                a: (j * 3 % 20) as u32,
+                r: 1.0 - (j as f64).sqrt() * 1e-4,
+                s_next: ((j + 1) * 7 % 25) as u32,
+            })
+            .collect();
+        st.q.update(&ep, 0.1, 1.0);
+        st.q.set(24, 0, -1.0 / 3.0);
+        st.q.set(24, 1, 1e-300);
+        st.q.set(24, 2, 1.7e308);
+        st.q.set(24, 3, -0.0);
+        st.r_tot = 1369.123456789012;
+        st.iteration = 4999;
+        st.next_run = NextRun::Greedy;
+        st.updates = 123;
+        st
+    }
+
+    fn assert_bit_equal(a: &LearningState, b: &LearningState) {
+        assert_eq!(a.config, b.config);
+        assert_eq!(
+            (a.warm_start, a.seed, a.iteration, a.next_run, a.updates),
+            (b.warm_start, b.seed, b.iteration, b.next_run, b.updates)
+        );
+        assert_eq!(a.r_tot.to_bits(), b.r_tot.to_bits());
+        let (x, y) = (a.q.values(), b.q.values());
+        assert_eq!(x.len(), y.len());
+        for (p, q) in x.iter().zip(y) {
+            assert_eq!(p.to_bits(), q.to_bits(), "{p} vs {q}");
+        }
+    }
+
+    #[test]
+    fn round_trip_is_exact() {
+        let d = scratch("roundtrip");
+        let p = d.join("q.json");
+        let st = learned();
+        save(&p, &st).unwrap();
+        let back = load(&p).unwrap();
+        assert_bit_equal(&st, &back);
+        // and saving again gives the same bytes
+        let text1 = fs::read_to_string(&p).unwrap();
+        save(&p, &back).unwrap();
+        assert_eq!(text1, fs::read_to_string(&p).unwrap());
+        assert!(text1.starts_with("{\n  \"format\": \"hevsim-qtable\",\n  \"version\": 1,"));
+        assert!(text1
+            .contains("{\"state\": 7, \"speed_mph\": 16.0, \"torque_nm\": 200.0, \"values\": ["));
+        // no temporary file left behind
+        assert_eq!(fs::read_dir(&d).unwrap().count(), 1);
+        let _ = fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn crash_during_save_keeps_the_previous_file() {
+        let d = scratch("crash");
+        let p = d.join("q.json");
+        let old = LearningState::new(QConfig::paper(), WarmStart::Cold, 5);
+        save(&p, &old).unwrap();
+        let new = learned();
+        let text = to_json(&new).unwrap();
+        for cut in [0, 1, 100, text.len() / 2, text.len() - 1, text.len()] {
+            let e = write_atomic(&p, text.as_bytes(), Some(cut)).unwrap_err();
+            assert!(e.to_string().contains("simulated crash"));
+            // the partial temporary file exists, the target is untouched and still loads
+            assert!(temp_path(&p).unwrap().exists());
+            assert_bit_equal(&load(&p).unwrap(), &old);
+        }
+        // the next save succeeds over the stale temporary file
+        save(&p, &new).unwrap();
+        assert_bit_equal(&load(&p).unwrap(), &new);
+        assert!(!temp_path(&p).unwrap().exists());
+        let _ = fs::remove_dir_all(&d);
+    }
+
+    fn problem_of(text: &str) -> String {
+        let d = scratch("bad");
+        let p = d.join("bad-q.json");
+        fs::write(&p, text).unwrap();
+        let e = load(&p).unwrap_err().to_string();
+        assert!(e.contains("bad-q.json"), "names the file: {e}");
+        let _ = fs::remove_dir_all(&d);
+        e
+    }
+
+    #[test]
+    fn corrupt_truncated_and_wrong_files_are_rejected() {
+        let good = to_json(&learned()).unwrap();
+        let e = problem_of("");
+        assert!(e.contains("empty"), "{e}");
+        let e = problem_of("this is not json");
+        assert!(e.contains("not valid JSON"), "{e}");
+        let e = problem_of(&good[..good.len() / 2]);
+        assert!(
+            e.contains("not valid JSON") && e.contains("truncated"),
+            "{e}"
+        );
+        let e = problem_of(&good[..good.len() - 3]);
+        assert!(e.contains("not valid JSON"), "{e}");
+        let e = problem_of(&good.replace("\"hevsim-qtable\"", "\"something-else\""));
+        assert!(e.contains("format") && e.contains("something-else"), "{e}");
+        let e = problem_of(&good.replace("\"version\": 1,", "\"version\": 2,"));
+        assert!(e.contains("version") && e.contains('2'), "{e}");
+        let e = problem_of(&good.replace("\"version\": 1,", ""));
+        assert!(e.contains("version") && e.contains("missing"), "{e}");
+        // one value too many in the first row
+        let e = problem_of(&good.replacen("\"values\": [", "\"values\": [0.5, ", 1));
+        assert!(e.contains("row 0 has 21 values"), "{e}");
+        let mut st = learned();
+        st.q = QTable::new(25, 20, 0.0);
+        let nulled = to_json(&st).unwrap().replacen("[0.0, 0.0", "[null, 0.0", 1);
+        let e = problem_of(&nulled);
+        assert!(e.contains("row 0 value 0 is null"), "{e}");
+        // wrong array sizes: a row missing a value, a missing row
+        let short = to_json(&st).unwrap().replacen("[0.0, 0.0", "[0.0", 1);
+        let e = problem_of(&short);
+        assert!(
+            e.contains("row 0 has 19 values") && e.contains("20 actions"),
+            "{e}"
+        );
+        let text = to_json(&st).unwrap();
+        let last_row = text.rfind(",\n    {\"state\": 24").unwrap();
+        let mut missing = text[..last_row].to_string();
+        missing.push_str("\n  ]\n}\n");
+        let e = problem_of(&missing);
+        assert!(e.contains("24 rows") && e.contains("25 states"), "{e}");
+        // an infinite number written by another tool
+        let e = problem_of(&text.replacen("[0.0, 0.0", "[1e999, 0.0", 1));
+        assert!(
+            e.contains("not valid JSON") || e.contains("bad contents"),
+            "{e}"
+        );
+        // r_tot null
+        let e = problem_of(&good.replacen("\"r_tot\": 1369.123456789012", "\"r_tot\": null", 1));
+        assert!(e.contains("r_tot"), "{e}");
+        // a missing field
+        let e = problem_of(&good.replacen("  \"updates\": 123,\n", "", 1));
+        assert!(e.contains("updates"), "{e}");
+        // an invalid config
+        let e = problem_of(&good.replacen("\"alpha\": 0.1", "\"alpha\": 7.0", 1));
+        assert!(e.contains("alpha") && e.contains('7'), "{e}");
+        // unknown warm start
+        let e = problem_of(&good.replacen(
+            "\"warm_start\": \"heuristic\"",
+            "\"warm_start\": \"hot\"",
+            1,
+        ));
+        assert!(e.contains("warm_start") && e.contains("hot"), "{e}");
+    }
+
+    #[test]
+    fn mismatched_layout_or_settings_are_rejected() {
+        let d = scratch("mismatch");
+        let p = d.join("q.json");
+        let st = learned();
+        save(&p, &st).unwrap();
+        let c = QConfig::paper();
+        let ws = WarmStart::Heuristic;
+        let seed = u64::MAX - 3;
+        assert!(load_compatible(&p, &c, ws, seed, true).unwrap().is_some());
+
+        let mut other = c.clone();
+        other.speed_bins_mph = vec![0.0, 10.0, 20.0, 30.0, 40.0];
+        let e = load_compatible(&p, &other, ws, seed, false)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("q.json")
+                && e.contains("speed_bins_mph")
+                && e.contains("[0.0, 16.0, 32.0, 48.0, 64.0]")
+                && e.contains("[0.0, 10.0, 20.0, 30.0, 40.0]"),
+            "{e}"
+        );
+        let mut other = c.clone();
+        other.torque_bins_nm = vec![0.0, 200.0, 400.0];
+        let e = load_compatible(&p, &other, ws, seed, false)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("torque_bins_nm") && e.contains("[0.0, 200.0, 400.0]"),
+            "{e}"
+        );
+        let mut other = c.clone();
+        other.actions_nm = crate::config::evenly_spaced(-100.0, 250.0, 21);
+        let e = load_compatible(&p, &other, ws, seed, false)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("actions_nm") && e.contains("layout"), "{e}");
+
+        // learning settings: only when training continues
+        let mut other = c.clone();
+        other.alpha = 0.2;
+        assert!(load_compatible(&p, &other, ws, seed, false)
+            .unwrap()
+            .is_some());
+        let e = load_compatible(&p, &other, ws, seed, true)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`alpha` = 0.1") && e.contains("0.2"), "{e}");
+        let e = load_compatible(&p, &c, WarmStart::Cold, seed, true)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("warm_start") && e.contains("\"heuristic\"") && e.contains("\"cold\""),
+            "{e}"
+        );
+        let e = load_compatible(&p, &c, ws, 7, true)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("seed") && e.contains('7') && e.contains(&(u64::MAX - 3).to_string()),
+            "{e}"
+        );
+        let mut other = c.clone();
+        other.reward.s_dis = 2.5;
+        let e = load_compatible(&p, &other, ws, seed, true)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("s_dis") && e.contains("3.0") && e.contains("2.5"),
+            "{e}"
+        );
+
+        // missing file: None; a directory: error
+        assert!(load_compatible(&d.join("none.json"), &c, ws, seed, true)
+            .unwrap()
+            .is_none());
+        let e = load_compatible(&d, &c, ws, seed, true)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("directory"), "{e}");
+        let _ = fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn unwritable_paths_error_with_path_and_os_error() {
+        let d = scratch("unwritable");
+        let st = learned();
+        // parent is a regular file
+        let f = d.join("plain-file");
+        fs::write(&f, "x").unwrap();
+        let p = f.join("q.json");
+        let e = save(&p, &st).unwrap_err();
+        let msg = e.to_string();
+        assert!(matches!(e, ControlError::Io { .. }), "{msg}");
+        assert!(
+            msg.contains(&p.display().to_string()) && msg.contains("os error"),
+            "{msg}"
+        );
+        assert!(check_writable(&p).is_err());
+        // missing directory
+        let p = d.join("no-such-dir").join("q.json");
+        let msg = save(&p, &st).unwrap_err().to_string();
+        assert!(
+            msg.contains("no-such-dir") && msg.contains("os error 2"),
+            "{msg}"
+        );
+        let msg = check_writable(&p).unwrap_err().to_string();
+        assert!(msg.contains("no-such-dir"), "{msg}");
+        // the target is a directory
+        let p = d.join("adir");
+        fs::create_dir(&p).unwrap();
+        assert!(save(&p, &st).is_err());
+        assert!(check_writable(&p).is_err());
+        // refuses non-finite values
+        let mut bad = st.clone();
+        bad.q.set(3, 4, f64::INFINITY);
+        let msg = save(&d.join("q.json"), &bad).unwrap_err().to_string();
+        assert!(
+            msg.contains("state 3 action 4") && msg.contains("inf"),
+            "{msg}"
+        );
+        assert!(check_writable(&d.join("q.json")).is_ok());
+        let _ = fs::remove_dir_all(&d);
+    }
+}

@@ -1,0 +1,294 @@
+//! The state-action value table, its action selection (greedy with a documented tie-break, epsilon-greedy) and the
+//! Q update of paper eq. 25 / Table 2 line 20.
+
+use crate::config::QConfig;
+use crate::rng::SplitMix64;
+
+/// One experience step: in state `s` the action `a` was applied, reward `r` was observed, the next state is
+/// `s_next`. Indices are `u32` to keep the episode buffer compact (24 bytes per step).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transition {
+    pub s: u32,
+    pub a: u32,
+    pub r: f64,
+    pub s_next: u32,
+}
+
+/// Q values, `n_states x n_actions`, row-major (one row per state).
+#[derive(Debug, Clone, PartialEq)]
+pub struct QTable {
+    n_states: usize,
+    n_actions: usize,
+    values: Vec<f64>,
+}
+
+impl QTable {
+    /// A table with every value equal to `fill` (cold start: 0).
+    pub fn new(n_states: usize, n_actions: usize, fill: f64) -> Self {
+        QTable {
+            n_states,
+            n_actions,
+            values: vec![fill; n_states * n_actions],
+        }
+    }
+
+    /// A table from row-major values; `None` if the length is not `n_states * n_actions`.
+    pub fn from_values(n_states: usize, n_actions: usize, values: Vec<f64>) -> Option<Self> {
+        (values.len() == n_states * n_actions).then_some(QTable {
+            n_states,
+            n_actions,
+            values,
+        })
+    }
+
+    /// The heuristic warm start (paper Section III.B.1): 0 everywhere, then `rule.value` (1.0) in every cell whose
+    /// speed-bin value < 20 mph, torque-demand-bin value > 50 N.m and action value >= 200 N.m. With the paper's
+    /// configuration these are speed bins {0, 16} mph x torque bins {100, 200, 300, 400} N.m x actions 17, 18, 19
+    /// (213.2, 231.6, 250 N.m): 24 cells.
+    pub fn heuristic(config: &QConfig) -> Self {
+        let h = &config.heuristic;
+        let mut q = QTable::new(config.n_states(), config.n_actions(), 0.0);
+        for (i, &v) in config.speed_bins_mph.iter().enumerate() {
+            for (j, &t) in config.torque_bins_nm.iter().enumerate() {
+                if v < h.speed_below_mph && t > h.torque_demand_above_nm {
+                    let s = config.state_index(i, j);
+                    for (a, &em) in config.actions_nm.iter().enumerate() {
+                        if em >= h.em_torque_at_least_nm {
+                            q.set(s, a, h.value);
+                        }
+                    }
+                }
+            }
+        }
+        q
+    }
+
+    pub fn n_states(&self) -> usize {
+        self.n_states
+    }
+
+    pub fn n_actions(&self) -> usize {
+        self.n_actions
+    }
+
+    /// All values, row-major.
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
+    /// The values of state `s` (one per action).
+    #[inline]
+    pub fn row(&self, s: usize) -> &[f64] {
+        &self.values[s * self.n_actions..(s + 1) * self.n_actions]
+    }
+
+    #[inline]
+    pub fn get(&self, s: usize, a: usize) -> f64 {
+        self.values[s * self.n_actions + a]
+    }
+
+    #[inline]
+    pub fn set(&mut self, s: usize, a: usize, v: f64) {
+        self.values[s * self.n_actions + a] = v;
+    }
+
+    /// max_a Q(s, a).
+    #[inline]
+    pub fn max(&self, s: usize) -> f64 {
+        self.row(s)
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// Greedy action of state `s`: an action of maximal Q value; among several, the one whose index is nearest
+    /// `default_action`; if two are equally near (one below, one above), the **lower** index (the smaller EM torque,
+    /// i.e. the one that uses less battery) wins. So on an all-equal row (cold start) the default action is chosen,
+    /// as in the paper's cold start at 65.8 N.m.
+    #[inline]
+    pub fn greedy(&self, s: usize, default_action: usize) -> usize {
+        let row = self.row(s);
+        let mut best = 0;
+        let mut best_v = f64::NEG_INFINITY;
+        let mut best_d = usize::MAX;
+        for (a, &v) in row.iter().enumerate() {
+            let d = a.abs_diff(default_action);
+            // Scanning upwards, an equally near later index is the upper one and never replaces the lower.
+            if v > best_v || (v == best_v && d < best_d) {
+                best = a;
+                best_v = v;
+                best_d = d;
+            }
+        }
+        best
+    }
+
+    /// Epsilon-greedy action: one uniform draw u in [0, 1); if u < epsilon, a uniformly random action (any of the
+    /// n actions, the greedy one included, one more draw); else the greedy action. No draw at all when
+    /// epsilon <= 0, so a greedy run consumes no random numbers.
+    #[inline]
+    pub fn epsilon_greedy(
+        &self,
+        s: usize,
+        default_action: usize,
+        epsilon: f64,
+        rng: &mut SplitMix64,
+    ) -> usize {
+        if epsilon > 0.0 && rng.next_f64() < epsilon {
+            rng.below(self.n_actions as u64) as usize
+        } else {
+            self.greedy(s, default_action)
+        }
+    }
+
+    /// Q update over an episode's transitions in order j = 1..M (Table 2 lines 19-21):
+    /// `Q(s_j,a_j) += alpha [R_j + gamma max_a Q(s_{j+1},a) - Q(s_j,a_j)]`. Each update sees the values left by the
+    /// previous ones. The last transition's next state is the final observation's state; it is not treated as
+    /// terminal (Table 2 has no terminal case).
+    pub fn update(&mut self, transitions: &[Transition], alpha: f64, gamma: f64) {
+        let n = self.n_actions;
+        for t in transitions {
+            let (s, a, s1) = (t.s as usize, t.a as usize, t.s_next as usize);
+            let next = &self.values[s1 * n..(s1 + 1) * n];
+            let max_next = next.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let q = &mut self.values[s * n + a];
+            *q += alpha * (t.r + gamma * max_next - *q);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn update_over_three_transitions_by_hand() {
+        // 2 states x 2 actions, alpha 0.5, gamma 0.9, Q = 0.
+        let mut q = QTable::new(2, 2, 0.0);
+        let ep = [
+            Transition {
+                s: 0,
+                a: 1,
+                r: 1.0,
+                s_next: 1,
+            },
+            Transition {
+                s: 1,
+                a: 0,
+                r: 2.0,
+                s_next: 0,
+            },
+            Transition {
+                s: 0,
+                a: 1,
+                r: 1.0,
+                s_next: 1,
+            },
+        ];
+        q.update(&ep, 0.5, 0.9);
+        // j=1: Q(0,1) = 0 + 0.5 (1 + 0.9 * max(Q(1,.)) = 0 - 0) = 0.5
+        // j=2: Q(1,0) = 0 + 0.5 (2 + 0.9 * max(Q(0,.)) = 0.5 -> 2.45 - 0) = 1.225
+        // j=3: Q(0,1) = 0.5 + 0.5 (1 + 0.9 * 1.225 - 0.5) = 0.5 + 0.5 * 1.6025 = 1.30125
+        assert_eq!(q.get(0, 0), 0.0);
+        assert!((q.get(0, 1) - 1.30125).abs() < 1e-15);
+        assert!((q.get(1, 0) - 1.225).abs() < 1e-15);
+        assert_eq!(q.get(1, 1), 0.0);
+    }
+
+    #[test]
+    fn update_with_paper_rates_gamma_one() {
+        // alpha 0.1, gamma 1: self-transition twice with R = 1: 0.1, then 0.1 + 0.1 (1 + 0.1 - 0.1) = 0.2
+        let mut q = QTable::new(1, 3, 0.0);
+        let t = Transition {
+            s: 0,
+            a: 2,
+            r: 1.0,
+            s_next: 0,
+        };
+        q.update(&[t, t], 0.1, 1.0);
+        assert!((q.get(0, 2) - 0.2).abs() < 1e-15);
+    }
+
+    #[test]
+    fn tie_break_nearest_default_then_lower() {
+        let mut q = QTable::new(1, 20, 0.0);
+        assert_eq!(q.greedy(0, 9), 9, "all equal: the default action");
+        q.set(0, 3, 1.0);
+        q.set(0, 17, 1.0);
+        // 3 is 6 away from 9, 17 is 8 away
+        assert_eq!(q.greedy(0, 9), 3);
+        q.set(0, 15, 1.0);
+        // 15 is 6 away too: equally near, the lower index (3) wins
+        assert_eq!(q.greedy(0, 9), 3);
+        q.set(0, 10, 1.0);
+        assert_eq!(q.greedy(0, 9), 10);
+        q.set(0, 8, 1.0);
+        assert_eq!(q.greedy(0, 9), 8, "8 and 10 both 1 away: lower wins");
+        q.set(0, 19, 2.0);
+        assert_eq!(q.greedy(0, 9), 19, "a strictly larger value always wins");
+        let mut neg = QTable::new(1, 4, -5.0);
+        neg.set(0, 0, -1.0);
+        assert_eq!(neg.greedy(0, 2), 0, "negative values");
+    }
+
+    #[test]
+    fn epsilon_zero_is_greedy_and_draws_nothing() {
+        let mut q = QTable::new(1, 20, 0.0);
+        q.set(0, 4, 1.0);
+        let mut rng = SplitMix64::new(5);
+        for _ in 0..100 {
+            assert_eq!(q.epsilon_greedy(0, 9, 0.0, &mut rng), 4);
+        }
+        assert_eq!(rng, SplitMix64::new(5));
+        // epsilon 1: always random, every action reachable
+        let mut seen = [false; 20];
+        for _ in 0..2000 {
+            seen[q.epsilon_greedy(0, 9, 1.0, &mut rng)] = true;
+        }
+        assert!(seen.iter().all(|&x| x));
+    }
+
+    #[test]
+    fn epsilon_greedy_explores_about_epsilon() {
+        let q = QTable::new(1, 20, 0.0);
+        let mut rng = SplitMix64::new(11);
+        let n = 100_000;
+        let off = (0..n)
+            .filter(|_| q.epsilon_greedy(0, 9, 0.1, &mut rng) != 9)
+            .count();
+        // P(not default) = 0.1 * 19/20 = 0.095; sd about 0.00093 * n
+        assert!((off as f64 / n as f64 - 0.095).abs() < 0.005, "{off}");
+    }
+
+    #[test]
+    fn heuristic_cells() {
+        let c = QConfig::paper();
+        let q = QTable::heuristic(&c);
+        let mut ones = Vec::new();
+        for s in 0..25 {
+            for a in 0..20 {
+                let v = q.get(s, a);
+                if v != 0.0 {
+                    assert_eq!(v, 1.0);
+                    ones.push((s, a));
+                }
+            }
+        }
+        // speed bins 0 (0 mph) and 1 (16 mph); torque bins 1..=4 (100..400 N.m); actions 17, 18, 19
+        // (213.16, 231.58, 250 N.m; action 16 = 194.74 N.m < 200).
+        let mut expected = Vec::new();
+        for sb in 0..2 {
+            for tb in 1..5 {
+                for a in 17..20 {
+                    expected.push((sb * 5 + tb, a));
+                }
+            }
+        }
+        assert_eq!(ones, expected);
+        assert_eq!(ones.len(), 24);
+        // greedy from the heuristic: action 17 (nearest 9 among the maximal) where the rule applies, else 9
+        assert_eq!(q.greedy(6, 9), 17);
+        assert_eq!(q.greedy(5, 9), 9);
+        assert_eq!(q.greedy(11, 9), 9);
+    }
+}
