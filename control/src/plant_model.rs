@@ -11,7 +11,14 @@ impl PowertrainModel for Powertrain {
 
     /// A candidate the EM or battery limits would cut down is not feasible as such: ECMS would be choosing a torque
     /// the plant does not apply.
-    fn evaluate(&self, speed_mps: f64, gear: u8, torque_demand_nm: f64, em_torque_nm: f64, soc: f64) -> Candidate {
+    fn evaluate(
+        &self,
+        speed_mps: f64,
+        gear: u8,
+        torque_demand_nm: f64,
+        em_torque_nm: f64,
+        soc: f64,
+    ) -> Candidate {
         let op = self.operating_point(speed_mps, gear, torque_demand_nm, em_torque_nm, soc);
         Candidate {
             fuel_rate_gps: op.fuel_rate_gps,

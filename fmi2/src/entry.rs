@@ -54,18 +54,38 @@ const fn mask(states: &[State]) -> u8 {
 }
 
 use State::*;
-const ANY: u8 = mask(&[Instantiated, InitializationMode, StepComplete, StepFailed, Terminated, Error]);
-const GETTABLE: u8 = mask(&[InitializationMode, StepComplete, StepFailed, Terminated, Error]);
+const ANY: u8 = mask(&[
+    Instantiated,
+    InitializationMode,
+    StepComplete,
+    StepFailed,
+    Terminated,
+    Error,
+]);
+const GETTABLE: u8 = mask(&[
+    InitializationMode,
+    StepComplete,
+    StepFailed,
+    Terminated,
+    Error,
+]);
 const SETTABLE: u8 = mask(&[Instantiated, InitializationMode, StepComplete]);
 const STATUS: u8 = mask(&[StepComplete, StepFailed, Terminated]);
 
 fn allowed_names(m: u8) -> String {
-    [Instantiated, InitializationMode, StepComplete, StepFailed, Terminated, Error]
-        .iter()
-        .filter(|s| m & s.bit() != 0)
-        .map(|s| s.name())
-        .collect::<Vec<_>>()
-        .join(", ")
+    [
+        Instantiated,
+        InitializationMode,
+        StepComplete,
+        StepFailed,
+        Terminated,
+        Error,
+    ]
+    .iter()
+    .filter(|s| m & s.bit() != 0)
+    .map(|s| s.name())
+    .collect::<Vec<_>>()
+    .join(", ")
 }
 
 /// One instance behind an `fmi2Component`.
@@ -125,7 +145,10 @@ fn call<M: Model>(
         Err(p) => {
             let inst = unsafe { &mut *raw };
             inst.state = State::Error;
-            inst.log.log(Category::Error, &format!("{func}: internal error: {}", panic_text(&*p)));
+            inst.log.log(
+                Category::Error,
+                &format!("{func}: internal error: {}", panic_text(&*p)),
+            );
             fmi2Error
         }
     }
@@ -146,7 +169,9 @@ unsafe fn c_str<'a>(p: fmi2String) -> Option<&'a str> {
 
 /// `file:///a/b%20c` or `file:/a/b` to a path.
 pub fn resource_path(uri: &str) -> Option<PathBuf> {
-    let rest = uri.strip_prefix("file://").or_else(|| uri.strip_prefix("file:"))?;
+    let rest = uri
+        .strip_prefix("file://")
+        .or_else(|| uri.strip_prefix("file:"))?;
     let rest = rest.strip_prefix("localhost").unwrap_or(rest);
     let bytes = rest.as_bytes();
     let mut out = Vec::with_capacity(bytes.len());
@@ -231,7 +256,10 @@ pub unsafe fn instantiate<M: Model>(
             std::ptr::null_mut()
         }
         Err(p) => {
-            log.error(&format!("fmi2Instantiate: internal error: {}", panic_text(&*p)));
+            log.error(&format!(
+                "fmi2Instantiate: internal error: {}",
+                panic_text(&*p)
+            ));
             std::ptr::null_mut()
         }
     }
@@ -261,19 +289,34 @@ pub unsafe fn set_debug_logging<M: Model>(
             return fmi2OK;
         }
         if categories.is_null() {
-            return fail(inst, "fmi2SetDebugLogging", "categories is null but nCategories > 0");
+            return fail(
+                inst,
+                "fmi2SetDebugLogging",
+                "categories is null but nCategories > 0",
+            );
         }
         let cats = std::slice::from_raw_parts(categories, n);
         for &p in cats {
             let Some(name) = c_str(p) else {
-                return fail(inst, "fmi2SetDebugLogging", "a category name is null or not UTF-8");
-            };
-            if !inst.log.set_category(name, on != 0) {
-                let known: Vec<&str> = M::description().log_categories.iter().map(|c| c.0).collect();
                 return fail(
                     inst,
                     "fmi2SetDebugLogging",
-                    &format!("unknown log category {name:?} (known: {})", known.join(", ")),
+                    "a category name is null or not UTF-8",
+                );
+            };
+            if !inst.log.set_category(name, on != 0) {
+                let known: Vec<&str> = M::description()
+                    .log_categories
+                    .iter()
+                    .map(|c| c.0)
+                    .collect();
+                return fail(
+                    inst,
+                    "fmi2SetDebugLogging",
+                    &format!(
+                        "unknown log category {name:?} (known: {})",
+                        known.join(", ")
+                    ),
                 );
             }
         }
@@ -293,13 +336,19 @@ pub unsafe fn setup_experiment<M: Model>(
 ) -> fmi2Status {
     call::<M>(c, "fmi2SetupExperiment", Instantiated.bit(), |inst| {
         if !start_time.is_finite() {
-            return fail(inst, "fmi2SetupExperiment", &format!("startTime {start_time} is not finite"));
+            return fail(
+                inst,
+                "fmi2SetupExperiment",
+                &format!("startTime {start_time} is not finite"),
+            );
         }
         if stop_time_defined != 0 && !(stop_time.is_finite() && stop_time >= start_time) {
             return fail(
                 inst,
                 "fmi2SetupExperiment",
-                &format!("stopTime {stop_time} is not a finite time at or after startTime {start_time}"),
+                &format!(
+                    "stopTime {stop_time} is not a finite time at or after startTime {start_time}"
+                ),
             );
         }
         inst.start_time = start_time;
@@ -312,37 +361,51 @@ pub unsafe fn setup_experiment<M: Model>(
 /// # Safety
 /// FMI 2.0 `fmi2EnterInitializationMode`.
 pub unsafe fn enter_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
-    call::<M>(c, "fmi2EnterInitializationMode", Instantiated.bit(), |inst| {
-        inst.state = InitializationMode;
-        fmi2OK
-    })
+    call::<M>(
+        c,
+        "fmi2EnterInitializationMode",
+        Instantiated.bit(),
+        |inst| {
+            inst.state = InitializationMode;
+            fmi2OK
+        },
+    )
 }
 
 /// # Safety
 /// FMI 2.0 `fmi2ExitInitializationMode`.
 pub unsafe fn exit_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
-    call::<M>(c, "fmi2ExitInitializationMode", InitializationMode.bit(), |inst| {
-        match inst.model.exit_initialization(inst.start_time, &inst.log) {
-            Ok(()) => {
-                inst.state = StepComplete;
-                inst.time = inst.start_time;
-                inst.log.event(&format!("initialized at t = {}", inst.start_time));
-                fmi2OK
+    call::<M>(
+        c,
+        "fmi2ExitInitializationMode",
+        InitializationMode.bit(),
+        |inst| {
+            match inst.model.exit_initialization(inst.start_time, &inst.log) {
+                Ok(()) => {
+                    inst.state = StepComplete;
+                    inst.time = inst.start_time;
+                    inst.log
+                        .event(&format!("initialized at t = {}", inst.start_time));
+                    fmi2OK
+                }
+                // Initialisation failed on the parameters: the importer may correct them after fmi2Reset.
+                Err(msg) => {
+                    inst.state = State::Error;
+                    fail(inst, "fmi2ExitInitializationMode", &msg)
+                }
             }
-            // Initialisation failed on the parameters: the importer may correct them after fmi2Reset.
-            Err(msg) => {
-                inst.state = State::Error;
-                fail(inst, "fmi2ExitInitializationMode", &msg)
-            }
-        }
-    })
+        },
+    )
 }
 
 /// # Safety
 /// FMI 2.0 `fmi2Terminate`.
 pub unsafe fn terminate<M: Model>(c: fmi2Component) -> fmi2Status {
-    call::<M>(c, "fmi2Terminate", mask(&[StepComplete, StepFailed]), |inst| {
-        match inst.model.terminate(&inst.log) {
+    call::<M>(
+        c,
+        "fmi2Terminate",
+        mask(&[StepComplete, StepFailed]),
+        |inst| match inst.model.terminate(&inst.log) {
             Ok(()) => {
                 inst.state = Terminated;
                 inst.log.event("terminated");
@@ -352,31 +415,38 @@ pub unsafe fn terminate<M: Model>(c: fmi2Component) -> fmi2Status {
                 inst.state = State::Error;
                 fail(inst, "fmi2Terminate", &msg)
             }
-        }
-    })
+        },
+    )
 }
 
 /// # Safety
 /// FMI 2.0 `fmi2Reset`.
 pub unsafe fn reset<M: Model>(c: fmi2Component) -> fmi2Status {
-    call::<M>(c, "fmi2Reset", ANY, |inst| match M::instantiate(&inst.ctx, &inst.log) {
-        Ok(m) => {
-            inst.model = m;
-            inst.state = Instantiated;
-            inst.start_time = 0.0;
-            inst.stop_time = None;
-            inst.time = 0.0;
-            inst.log.event("reset");
-            fmi2OK
-        }
-        Err(msg) => {
-            inst.state = State::Error;
-            fail(inst, "fmi2Reset", &msg)
+    call::<M>(c, "fmi2Reset", ANY, |inst| {
+        match M::instantiate(&inst.ctx, &inst.log) {
+            Ok(m) => {
+                inst.model = m;
+                inst.state = Instantiated;
+                inst.start_time = 0.0;
+                inst.stop_time = None;
+                inst.time = 0.0;
+                inst.log.event("reset");
+                fmi2OK
+            }
+            Err(msg) => {
+                inst.state = State::Error;
+                fail(inst, "fmi2Reset", &msg)
+            }
         }
     })
 }
 
-fn lookup<M: Model>(inst: &Instance<M>, func: &str, vr: u32, ty: VarType) -> Result<&'static Var, fmi2Status> {
+fn lookup<M: Model>(
+    inst: &Instance<M>,
+    func: &str,
+    vr: u32,
+    ty: VarType,
+) -> Result<&'static Var, fmi2Status> {
     let md = M::description();
     match md.variable(vr, ty) {
         Some(v) => Ok(v),
@@ -387,8 +457,19 @@ fn lookup<M: Model>(inst: &Instance<M>, func: &str, vr: u32, ty: VarType) -> Res
                 .filter(|v| v.vr == vr)
                 .map(|v| format!("{} is {}", v.name, v.ty.xml_name()))
                 .collect();
-            let hint = if other.is_empty() { String::new() } else { format!(" ({})", other.join(", ")) };
-            Err(fail(inst, func, &format!("no {} variable has value reference {vr}{hint}", ty.xml_name())))
+            let hint = if other.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", other.join(", "))
+            };
+            Err(fail(
+                inst,
+                func,
+                &format!(
+                    "no {} variable has value reference {vr}{hint}",
+                    ty.xml_name()
+                ),
+            ))
         }
     }
 }
@@ -401,9 +482,19 @@ fn set_phase(s: State) -> SetPhase {
     }
 }
 
-fn check_pointers<M: Model>(inst: &Instance<M>, func: &str, n: usize, vr: *const u32, values: *const c_void) -> bool {
+fn check_pointers<M: Model>(
+    inst: &Instance<M>,
+    func: &str,
+    n: usize,
+    vr: *const u32,
+    values: *const c_void,
+) -> bool {
     if n > 0 && (vr.is_null() || values.is_null()) {
-        fail(inst, func, &format!("null pointer for value references or values (nvr = {n})"));
+        fail(
+            inst,
+            func,
+            &format!("null pointer for value references or values (nvr = {n})"),
+        );
         return false;
     }
     true
@@ -519,24 +610,48 @@ fn check_integer(var: &Var, v: i32) -> Result<(), String> {
 
 /// # Safety
 /// FMI 2.0 `fmi2GetReal`.
-pub unsafe fn get_real<M: Model>(c: fmi2Component, vr: *const u32, n: usize, v: *mut f64) -> fmi2Status {
-    get_values::<M, f64>(c, "fmi2GetReal", VarType::Real, vr, n, v, |i, r| i.model.get_real(r))
+pub unsafe fn get_real<M: Model>(
+    c: fmi2Component,
+    vr: *const u32,
+    n: usize,
+    v: *mut f64,
+) -> fmi2Status {
+    get_values::<M, f64>(c, "fmi2GetReal", VarType::Real, vr, n, v, |i, r| {
+        i.model.get_real(r)
+    })
 }
 /// # Safety
 /// FMI 2.0 `fmi2GetInteger`.
-pub unsafe fn get_integer<M: Model>(c: fmi2Component, vr: *const u32, n: usize, v: *mut i32) -> fmi2Status {
-    get_values::<M, i32>(c, "fmi2GetInteger", VarType::Integer, vr, n, v, |i, r| i.model.get_integer(r))
+pub unsafe fn get_integer<M: Model>(
+    c: fmi2Component,
+    vr: *const u32,
+    n: usize,
+    v: *mut i32,
+) -> fmi2Status {
+    get_values::<M, i32>(c, "fmi2GetInteger", VarType::Integer, vr, n, v, |i, r| {
+        i.model.get_integer(r)
+    })
 }
 /// # Safety
 /// FMI 2.0 `fmi2GetBoolean`.
-pub unsafe fn get_boolean<M: Model>(c: fmi2Component, vr: *const u32, n: usize, v: *mut fmi2Boolean) -> fmi2Status {
+pub unsafe fn get_boolean<M: Model>(
+    c: fmi2Component,
+    vr: *const u32,
+    n: usize,
+    v: *mut fmi2Boolean,
+) -> fmi2Status {
     get_values::<M, fmi2Boolean>(c, "fmi2GetBoolean", VarType::Boolean, vr, n, v, |i, r| {
         i.model.get_boolean(r) as fmi2Boolean
     })
 }
 /// # Safety
 /// FMI 2.0 `fmi2GetString`.
-pub unsafe fn get_string<M: Model>(c: fmi2Component, vr: *const u32, n: usize, v: *mut fmi2String) -> fmi2Status {
+pub unsafe fn get_string<M: Model>(
+    c: fmi2Component,
+    vr: *const u32,
+    n: usize,
+    v: *mut fmi2String,
+) -> fmi2Status {
     if let Some(inst) = instance::<M>(c) {
         inst.strings.clear();
     }
@@ -550,19 +665,50 @@ pub unsafe fn get_string<M: Model>(c: fmi2Component, vr: *const u32, n: usize, v
 
 /// # Safety
 /// FMI 2.0 `fmi2SetReal`.
-pub unsafe fn set_real<M: Model>(c: fmi2Component, vr: *const u32, n: usize, v: *const f64) -> fmi2Status {
-    set_values::<M, f64>(c, "fmi2SetReal", VarType::Real, vr, n, v, check_real, |m, r, x| m.set_real(r, x))
+pub unsafe fn set_real<M: Model>(
+    c: fmi2Component,
+    vr: *const u32,
+    n: usize,
+    v: *const f64,
+) -> fmi2Status {
+    set_values::<M, f64>(
+        c,
+        "fmi2SetReal",
+        VarType::Real,
+        vr,
+        n,
+        v,
+        check_real,
+        |m, r, x| m.set_real(r, x),
+    )
 }
 /// # Safety
 /// FMI 2.0 `fmi2SetInteger`.
-pub unsafe fn set_integer<M: Model>(c: fmi2Component, vr: *const u32, n: usize, v: *const i32) -> fmi2Status {
-    set_values::<M, i32>(c, "fmi2SetInteger", VarType::Integer, vr, n, v, check_integer, |m, r, x| {
-        m.set_integer(r, x)
-    })
+pub unsafe fn set_integer<M: Model>(
+    c: fmi2Component,
+    vr: *const u32,
+    n: usize,
+    v: *const i32,
+) -> fmi2Status {
+    set_values::<M, i32>(
+        c,
+        "fmi2SetInteger",
+        VarType::Integer,
+        vr,
+        n,
+        v,
+        check_integer,
+        |m, r, x| m.set_integer(r, x),
+    )
 }
 /// # Safety
 /// FMI 2.0 `fmi2SetBoolean`.
-pub unsafe fn set_boolean<M: Model>(c: fmi2Component, vr: *const u32, n: usize, v: *const fmi2Boolean) -> fmi2Status {
+pub unsafe fn set_boolean<M: Model>(
+    c: fmi2Component,
+    vr: *const u32,
+    n: usize,
+    v: *const fmi2Boolean,
+) -> fmi2Status {
     set_values::<M, fmi2Boolean>(
         c,
         "fmi2SetBoolean",
@@ -576,7 +722,12 @@ pub unsafe fn set_boolean<M: Model>(c: fmi2Component, vr: *const u32, n: usize, 
 }
 /// # Safety
 /// FMI 2.0 `fmi2SetString`.
-pub unsafe fn set_string<M: Model>(c: fmi2Component, vr: *const u32, n: usize, v: *const fmi2String) -> fmi2Status {
+pub unsafe fn set_string<M: Model>(
+    c: fmi2Component,
+    vr: *const u32,
+    n: usize,
+    v: *const fmi2String,
+) -> fmi2Status {
     set_values::<M, fmi2String>(
         c,
         "fmi2SetString",
@@ -610,7 +761,11 @@ pub unsafe fn set_real_input_derivatives<M: Model>(
             return fmi2OK;
         }
         if !M::description().capabilities.can_interpolate_inputs {
-            return fail(inst, F, "this FMU does not interpolate inputs (canInterpolateInputs = false)");
+            return fail(
+                inst,
+                F,
+                "this FMU does not interpolate inputs (canInterpolateInputs = false)",
+            );
         }
         let (vrs, ords, vals) = (
             std::slice::from_raw_parts(vr, n),
@@ -626,10 +781,18 @@ pub unsafe fn set_real_input_derivatives<M: Model>(
                 return fail(inst, F, &format!("{} is not an input", var.name));
             }
             if o < 1 {
-                return fail(inst, F, &format!("{}: derivative order {o} must be at least 1", var.name));
+                return fail(
+                    inst,
+                    F,
+                    &format!("{}: derivative order {o} must be at least 1", var.name),
+                );
             }
             if !x.is_finite() {
-                return fail(inst, F, &format!("{}: derivative {x} is not finite", var.name));
+                return fail(
+                    inst,
+                    F,
+                    &format!("{}: derivative {x} is not finite", var.name),
+                );
             }
         }
         for ((&r, &o), &x) in vrs.iter().zip(ords).zip(vals) {
@@ -654,7 +817,11 @@ pub unsafe fn get_real_output_derivatives<M: Model>(
         if n == 0 {
             return fmi2OK;
         }
-        fail(inst, "fmi2GetRealOutputDerivatives", "output derivatives are not provided (maxOutputDerivativeOrder = 0)")
+        fail(
+            inst,
+            "fmi2GetRealOutputDerivatives",
+            "output derivatives are not provided (maxOutputDerivativeOrder = 0)",
+        )
     })
 }
 
@@ -672,14 +839,29 @@ pub unsafe fn get_directional_derivative<M: Model>(c: fmi2Component) -> fmi2Stat
 
 /// # Safety
 /// FMI 2.0 `fmi2DoStep`.
-pub unsafe fn do_step<M: Model>(c: fmi2Component, t: f64, h: f64, _no_set_prior: fmi2Boolean) -> fmi2Status {
+pub unsafe fn do_step<M: Model>(
+    c: fmi2Component,
+    t: f64,
+    h: f64,
+    _no_set_prior: fmi2Boolean,
+) -> fmi2Status {
     const F: &str = "fmi2DoStep";
     call::<M>(c, F, StepComplete.bit(), |inst| {
         if !t.is_finite() || !h.is_finite() {
-            return fail(inst, F, &format!("currentCommunicationPoint {t} and communicationStepSize {h} must be finite"));
+            return fail(
+                inst,
+                F,
+                &format!(
+                    "currentCommunicationPoint {t} and communicationStepSize {h} must be finite"
+                ),
+            );
         }
         if h <= 0.0 {
-            return fail(inst, F, &format!("communicationStepSize {h} must be positive"));
+            return fail(
+                inst,
+                F,
+                &format!("communicationStepSize {h} must be positive"),
+            );
         }
         let tol = 1e-9 * inst.time.abs().max(1.0);
         if (t - inst.time).abs() > tol {
@@ -691,7 +873,11 @@ pub unsafe fn do_step<M: Model>(c: fmi2Component, t: f64, h: f64, _no_set_prior:
         }
         if let Some(stop) = inst.stop_time {
             if t + h > stop + 1e-9 * stop.abs().max(1.0) {
-                return fail(inst, F, &format!("step to {} goes past stopTime {stop}", t + h));
+                return fail(
+                    inst,
+                    F,
+                    &format!("step to {} goes past stopTime {stop}", t + h),
+                );
             }
         }
         match inst.model.do_step(t, h, &inst.log) {
@@ -716,7 +902,11 @@ pub unsafe fn do_step<M: Model>(c: fmi2Component, t: f64, h: f64, _no_set_prior:
 /// FMI 2.0 `fmi2CancelStep`.
 pub unsafe fn cancel_step<M: Model>(c: fmi2Component) -> fmi2Status {
     call::<M>(c, "fmi2CancelStep", ANY, |inst| {
-        fail(inst, "fmi2CancelStep", "no step is in progress (fmi2DoStep is synchronous)")
+        fail(
+            inst,
+            "fmi2CancelStep",
+            "no step is in progress (fmi2DoStep is synchronous)",
+        )
     })
 }
 
@@ -739,7 +929,10 @@ pub unsafe fn get_status<M: Model, T>(
                 fmi2OK
             }
             None => {
-                inst.log.log(Category::Discard, &format!("{func}: status kind {kind} is not available"));
+                inst.log.log(
+                    Category::Discard,
+                    &format!("{func}: status kind {kind} is not available"),
+                );
                 fmi2Discard
             }
         }
@@ -760,29 +953,51 @@ impl<M: Model> Instance<M> {
 
 /// # Safety
 /// FMI 2.0 `fmi2GetBooleanStatus`.
-pub unsafe fn get_boolean_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2Boolean) -> fmi2Status {
+pub unsafe fn get_boolean_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    v: *mut fmi2Boolean,
+) -> fmi2Status {
     get_status::<M, fmi2Boolean>(c, "fmi2GetBooleanStatus", kind, v, |i, k| {
         (k == fmi2Terminated).then(|| i.terminated_by_model() as fmi2Boolean)
     })
 }
 /// # Safety
 /// FMI 2.0 `fmi2GetRealStatus`.
-pub unsafe fn get_real_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, v: *mut f64) -> fmi2Status {
-    get_status::<M, f64>(c, "fmi2GetRealStatus", kind, v, |i, k| (k == fmi2LastSuccessfulTime).then_some(i.time))
+pub unsafe fn get_real_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    v: *mut f64,
+) -> fmi2Status {
+    get_status::<M, f64>(c, "fmi2GetRealStatus", kind, v, |i, k| {
+        (k == fmi2LastSuccessfulTime).then_some(i.time)
+    })
 }
 /// # Safety
 /// FMI 2.0 `fmi2GetStatus` (no asynchronous steps: never pending).
-pub unsafe fn get_plain_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2Status) -> fmi2Status {
+pub unsafe fn get_plain_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    v: *mut fmi2Status,
+) -> fmi2Status {
     get_status::<M, fmi2Status>(c, "fmi2GetStatus", kind, v, |_, _| None)
 }
 /// # Safety
 /// FMI 2.0 `fmi2GetIntegerStatus` (no integer status kinds exist).
-pub unsafe fn get_integer_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2Integer) -> fmi2Status {
+pub unsafe fn get_integer_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    v: *mut fmi2Integer,
+) -> fmi2Status {
     get_status::<M, fmi2Integer>(c, "fmi2GetIntegerStatus", kind, v, |_, _| None)
 }
 /// # Safety
 /// FMI 2.0 `fmi2GetStringStatus`.
-pub unsafe fn get_string_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2String) -> fmi2Status {
+pub unsafe fn get_string_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    v: *mut fmi2String,
+) -> fmi2Status {
     get_status::<M, fmi2String>(c, "fmi2GetStringStatus", kind, v, |_, _| None)
 }
 
@@ -800,9 +1015,16 @@ fn state_code(s: State) -> u8 {
     s as u8
 }
 fn state_from(code: u8) -> Option<State> {
-    [Instantiated, InitializationMode, StepComplete, StepFailed, Terminated, Error]
-        .into_iter()
-        .find(|s| *s as u8 == code)
+    [
+        Instantiated,
+        InitializationMode,
+        StepComplete,
+        StepFailed,
+        Terminated,
+        Error,
+    ]
+    .into_iter()
+    .find(|s| *s as u8 == code)
 }
 
 fn take_snapshot<M: Model>(inst: &Instance<M>) -> Result<Snapshot, String> {
@@ -928,7 +1150,8 @@ fn deserialize(bytes: &[u8], guid: &str) -> Result<Snapshot, String> {
             String::from_utf8_lossy(g)
         ));
     }
-    let state = state_from(r.take(1)?[0]).ok_or("serialized FMU state has an unknown state code")?;
+    let state =
+        state_from(r.take(1)?[0]).ok_or("serialized FMU state has an unknown state code")?;
     let start_time = r.f64()?;
     let has_stop = r.take(1)?[0] != 0;
     let stop = r.f64()?;
@@ -950,7 +1173,11 @@ fn deserialize(bytes: &[u8], guid: &str) -> Result<Snapshot, String> {
 
 /// # Safety
 /// FMI 2.0 `fmi2SerializedFMUstateSize`.
-pub unsafe fn serialized_fmu_state_size<M: Model>(c: fmi2Component, s: fmi2FMUstate, size: *mut usize) -> fmi2Status {
+pub unsafe fn serialized_fmu_state_size<M: Model>(
+    c: fmi2Component,
+    s: fmi2FMUstate,
+    size: *mut usize,
+) -> fmi2Status {
     const F: &str = "fmi2SerializedFMUstateSize";
     call::<M>(c, F, STATE_CALLS, |inst| {
         let Some(snap) = snapshot_ref(s) else {
@@ -966,7 +1193,12 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(c: fmi2Component, s: fmi2FMUst
 
 /// # Safety
 /// FMI 2.0 `fmi2SerializeFMUstate`.
-pub unsafe fn serialize_fmu_state<M: Model>(c: fmi2Component, s: fmi2FMUstate, out: *mut fmi2Byte, size: usize) -> fmi2Status {
+pub unsafe fn serialize_fmu_state<M: Model>(
+    c: fmi2Component,
+    s: fmi2FMUstate,
+    out: *mut fmi2Byte,
+    size: usize,
+) -> fmi2Status {
     const F: &str = "fmi2SerializeFMUstate";
     call::<M>(c, F, STATE_CALLS, |inst| {
         let Some(snap) = snapshot_ref(s) else {
@@ -977,7 +1209,14 @@ pub unsafe fn serialize_fmu_state<M: Model>(c: fmi2Component, s: fmi2FMUstate, o
         }
         let bytes = serialize(snap, &M::description().guid());
         if size < bytes.len() {
-            return fail(inst, F, &format!("buffer of {size} bytes is smaller than the {} needed", bytes.len()));
+            return fail(
+                inst,
+                F,
+                &format!(
+                    "buffer of {size} bytes is smaller than the {} needed",
+                    bytes.len()
+                ),
+            );
         }
         std::ptr::copy_nonoverlapping(bytes.as_ptr(), out as *mut u8, bytes.len());
         fmi2OK
@@ -1009,4 +1248,3 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
         fmi2OK
     })
 }
-

@@ -15,4 +15,6 @@ pub mod xml;
 
 pub use logger::{Logger, LOG_CATEGORIES};
 pub use model::{InstantiateContext, Model, StepError};
-pub use variables::{Capabilities, Causality, ModelDescription, SetPhase, Start, Var, VarType, Variability};
+pub use variables::{
+    Capabilities, Causality, ModelDescription, SetPhase, Start, Var, VarType, Variability,
+};

@@ -8,8 +8,14 @@ pub const LOG_CATEGORIES: &[(&str, &str)] = &[
     ("logEvents", "Lifecycle and learning events"),
     ("logStatusWarning", "Calls that returned fmi2Warning"),
     ("logStatusDiscard", "Calls that returned fmi2Discard"),
-    ("logStatusError", "Calls that returned fmi2Error (always logged)"),
-    ("logStatusFatal", "Calls that returned fmi2Fatal (always logged)"),
+    (
+        "logStatusError",
+        "Calls that returned fmi2Error (always logged)",
+    ),
+    (
+        "logStatusFatal",
+        "Calls that returned fmi2Fatal (always logged)",
+    ),
     ("logAll", "All of the above"),
 ];
 
@@ -58,7 +64,12 @@ pub struct Logger {
 unsafe impl Send for Logger {}
 
 impl Logger {
-    pub fn new(callback: fmi2CallbackLogger, env: fmi2ComponentEnvironment, instance_name: &str, on: bool) -> Logger {
+    pub fn new(
+        callback: fmi2CallbackLogger,
+        env: fmi2ComponentEnvironment,
+        instance_name: &str,
+        on: bool,
+    ) -> Logger {
         let mut l = Logger {
             callback,
             env,

@@ -52,7 +52,12 @@ pub trait Model: Sized + Send + 'static {
     }
 
     /// `order`-th time derivative of a Real input over the coming step (canInterpolateInputs).
-    fn set_real_input_derivative(&mut self, vr: u32, order: i32, _value: f64) -> Result<(), String> {
+    fn set_real_input_derivative(
+        &mut self,
+        vr: u32,
+        order: i32,
+        _value: f64,
+    ) -> Result<(), String> {
         Err(format!(
             "input derivatives are not supported (value reference {vr}, order {order})"
         ))

@@ -235,7 +235,10 @@ impl ModelDescription {
     /// table gives a new GUID and a stale binary cannot be paired with a new description.
     pub fn guid(&self) -> String {
         let xml = crate::xml::model_description_xml(self, "{GUID}");
-        let (a, b) = (fnv1a64(xml.as_bytes(), 0xcbf2_9ce4_8422_2325), fnv1a64(xml.as_bytes(), 0x8422_2325_cbf2_9ce4));
+        let (a, b) = (
+            fnv1a64(xml.as_bytes(), 0xcbf2_9ce4_8422_2325),
+            fnv1a64(xml.as_bytes(), 0x8422_2325_cbf2_9ce4),
+        );
         format!(
             "{{{:08x}-{:04x}-{:04x}-{:04x}-{:012x}}}",
             (a >> 32) as u32,
@@ -261,7 +264,10 @@ impl ModelDescription {
                     return Err(format!("variable name {} appears twice", v.name));
                 }
                 if w.vr == v.vr && w.ty == v.ty {
-                    return Err(format!("{} and {} share value reference {}", w.name, v.name, v.vr));
+                    return Err(format!(
+                        "{} and {} share value reference {}",
+                        w.name, v.name, v.vr
+                    ));
                 }
             }
             let has_start = !matches!(v.start, Start::None);
@@ -271,7 +277,11 @@ impl ModelDescription {
                     "variable {}: a {} {} a start value",
                     v.name,
                     v.causality.xml_name(),
-                    if needs_start { "needs" } else { "must not have" }
+                    if needs_start {
+                        "needs"
+                    } else {
+                        "must not have"
+                    }
                 ));
             }
             let start_ty_ok = matches!(
@@ -283,14 +293,23 @@ impl ModelDescription {
                     | (Start::String(_), VarType::String)
             );
             if !start_ty_ok {
-                return Err(format!("variable {}: start value of the wrong type", v.name));
+                return Err(format!(
+                    "variable {}: start value of the wrong type",
+                    v.name
+                ));
             }
             if v.ty != VarType::Real && v.variability == Variability::Continuous {
-                return Err(format!("variable {}: only Real variables can be continuous", v.name));
+                return Err(format!(
+                    "variable {}: only Real variables can be continuous",
+                    v.name
+                ));
             }
             if let Some(u) = v.unit {
                 if crate::units::lookup(u).is_none() {
-                    return Err(format!("variable {}: unit {u} is not in the unit table", v.name));
+                    return Err(format!(
+                        "variable {}: unit {u} is not in the unit table",
+                        v.name
+                    ));
                 }
             }
             if let (Some(lo), Some(hi)) = (v.min, v.max) {

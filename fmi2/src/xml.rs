@@ -153,7 +153,12 @@ pub fn model_description_xml(md: &ModelDescription, guid: &str) -> String {
     if !md.log_categories.is_empty() {
         o.push_str("  <LogCategories>\n");
         for (n, d) in md.log_categories {
-            let _ = writeln!(o, "    <Category name=\"{}\" description=\"{}\"/>", esc(n), esc(d));
+            let _ = writeln!(
+                o,
+                "    <Category name=\"{}\" description=\"{}\"/>",
+                esc(n),
+                esc(d)
+            );
         }
         o.push_str("  </LogCategories>\n");
     }

@@ -2,7 +2,9 @@
 
 use hevsim_fmi2::entry::{self as e};
 use hevsim_fmi2::ffi::*;
-use hevsim_fmi2::{variables, Capabilities, InstantiateContext, Logger, Model, ModelDescription, StepError, Var};
+use hevsim_fmi2::{
+    variables, Capabilities, InstantiateContext, Logger, Model, ModelDescription, StepError, Var,
+};
 use std::ffi::{CStr, CString};
 use std::os::raw::c_void;
 use std::sync::Mutex;
@@ -52,7 +54,14 @@ impl Model for Gain {
         &MD
     }
     fn instantiate(_: &InstantiateContext, _: &Logger) -> Result<Self, String> {
-        Ok(Gain { u: 0.0, y: 0.0, k: 2.0, g: 1.0, n: 0, label: "gain".into() })
+        Ok(Gain {
+            u: 0.0,
+            y: 0.0,
+            k: 2.0,
+            g: 1.0,
+            n: 0,
+            label: "gain".into(),
+        })
     }
     fn get_real(&self, r: u32) -> f64 {
         match r {
@@ -130,9 +139,16 @@ unsafe extern "C" fn plain_logger(
     sink.0.lock().unwrap().push((status, cat, msg));
 }
 
-type Plain = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String);
-type Variadic =
-    unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
+type Plain =
+    unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String);
+type Variadic = unsafe extern "C" fn(
+    fmi2ComponentEnvironment,
+    fmi2String,
+    fmi2Status,
+    fmi2String,
+    fmi2String,
+    ...
+);
 
 fn logger() -> fmi2CallbackLogger {
     Some(unsafe { std::mem::transmute::<Plain, Variadic>(plain_logger) })
@@ -157,22 +173,43 @@ impl Fmu {
         let name = CString::new("inst").unwrap();
         let guid = CString::new(guid).unwrap();
         let c = unsafe {
-            e::instantiate::<Gain>(name.as_ptr(), fmi2CoSimulation, guid.as_ptr(), std::ptr::null(), &*functions, 0, 0)
+            e::instantiate::<Gain>(
+                name.as_ptr(),
+                fmi2CoSimulation,
+                guid.as_ptr(),
+                std::ptr::null(),
+                &*functions,
+                0,
+                0,
+            )
         };
         if c.is_null() {
             return Err(sink.0.lock().unwrap().iter().map(|m| m.2.clone()).collect());
         }
-        Ok(Fmu { c, sink, _functions: functions })
+        Ok(Fmu {
+            c,
+            sink,
+            _functions: functions,
+        })
     }
     fn ok() -> Fmu {
         Fmu::new(&MD.guid()).unwrap()
     }
     fn last(&self) -> String {
-        self.sink.0.lock().unwrap().last().map(|m| m.2.clone()).unwrap_or_default()
+        self.sink
+            .0
+            .lock()
+            .unwrap()
+            .last()
+            .map(|m| m.2.clone())
+            .unwrap_or_default()
     }
     fn init(&self) {
         unsafe {
-            assert_eq!(e::setup_experiment::<Gain>(self.c, 0, 0.0, 0.0, 0, 0.0), fmi2OK);
+            assert_eq!(
+                e::setup_experiment::<Gain>(self.c, 0, 0.0, 0.0, 0, 0.0),
+                fmi2OK
+            );
             assert_eq!(e::enter_initialization_mode::<Gain>(self.c), fmi2OK);
             assert_eq!(e::exit_initialization_mode::<Gain>(self.c), fmi2OK);
         }
@@ -199,7 +236,11 @@ impl Drop for Fmu {
 #[test]
 fn wrong_guid_and_type_are_refused_with_a_message() {
     let msgs = Fmu::new("{not-the-guid}").err().expect("must fail");
-    assert!(msgs.iter().any(|m| m.contains("{not-the-guid}") && m.contains(&MD.guid())), "{msgs:?}");
+    assert!(
+        msgs.iter()
+            .any(|m| m.contains("{not-the-guid}") && m.contains(&MD.guid())),
+        "{msgs:?}"
+    );
     let sink = Sink(Mutex::new(Vec::new()));
     let f = fmi2CallbackFunctions {
         logger: logger(),
@@ -209,10 +250,30 @@ fn wrong_guid_and_type_are_refused_with_a_message() {
         componentEnvironment: &sink as *const Sink as *mut c_void,
     };
     let (name, guid) = (CString::new("x").unwrap(), CString::new(MD.guid()).unwrap());
-    let c = unsafe { e::instantiate::<Gain>(name.as_ptr(), fmi2ModelExchange, guid.as_ptr(), std::ptr::null(), &f, 0, 0) };
+    let c = unsafe {
+        e::instantiate::<Gain>(
+            name.as_ptr(),
+            fmi2ModelExchange,
+            guid.as_ptr(),
+            std::ptr::null(),
+            &f,
+            0,
+            0,
+        )
+    };
     assert!(c.is_null());
     assert!(sink.0.lock().unwrap()[0].2.contains("Co-Simulation"));
-    let c = unsafe { e::instantiate::<Gain>(name.as_ptr(), fmi2CoSimulation, guid.as_ptr(), std::ptr::null(), std::ptr::null(), 0, 0) };
+    let c = unsafe {
+        e::instantiate::<Gain>(
+            name.as_ptr(),
+            fmi2CoSimulation,
+            guid.as_ptr(),
+            std::ptr::null(),
+            std::ptr::null(),
+            0,
+            0,
+        )
+    };
     assert!(c.is_null(), "null callbacks must give NULL, not a crash");
 }
 
@@ -220,18 +281,32 @@ fn wrong_guid_and_type_are_refused_with_a_message() {
 fn calls_in_the_wrong_state_are_errors_that_change_nothing() {
     let f = Fmu::ok();
     assert_eq!(f.step(0.0, 1.0), fmi2Error);
-    assert!(f.last().contains("fmi2DoStep") && f.last().contains("instantiated"), "{}", f.last());
-    assert_eq!(unsafe { e::exit_initialization_mode::<Gain>(f.c) }, fmi2Error);
+    assert!(
+        f.last().contains("fmi2DoStep") && f.last().contains("instantiated"),
+        "{}",
+        f.last()
+    );
+    assert_eq!(
+        unsafe { e::exit_initialization_mode::<Gain>(f.c) },
+        fmi2Error
+    );
     assert_eq!(unsafe { e::terminate::<Gain>(f.c) }, fmi2Error);
     f.init();
-    assert_eq!(unsafe { e::setup_experiment::<Gain>(f.c, 0, 0.0, 0.0, 0, 0.0) }, fmi2Error);
+    assert_eq!(
+        unsafe { e::setup_experiment::<Gain>(f.c, 0, 0.0, 0.0, 0, 0.0) },
+        fmi2Error
+    );
     assert_eq!(f.set(vr::U, 1.0), fmi2OK);
     assert_eq!(f.step(0.0, 1.0), fmi2OK);
     assert_eq!(f.get(vr::Y), (fmi2OK, 2.0));
     assert_eq!(unsafe { e::terminate::<Gain>(f.c) }, fmi2OK);
     assert_eq!(f.step(1.0, 1.0), fmi2Error);
     assert!(f.last().contains("terminated"));
-    assert_eq!(f.get(vr::Y), (fmi2OK, 2.0), "getters are allowed after terminate");
+    assert_eq!(
+        f.get(vr::Y),
+        (fmi2OK, 2.0),
+        "getters are allowed after terminate"
+    );
     assert_eq!(unsafe { e::reset::<Gain>(f.c) }, fmi2OK);
     f.init();
     assert_eq!(f.get(vr::Y), (fmi2OK, 0.0), "reset restores start values");
@@ -241,7 +316,11 @@ fn calls_in_the_wrong_state_are_errors_that_change_nothing() {
 fn bad_values_and_references_are_rejected_and_named() {
     let f = Fmu::ok();
     assert_eq!(f.set(vr::K, f64::NAN), fmi2Error);
-    assert!(f.last().contains("k") && f.last().contains("NaN"), "{}", f.last());
+    assert!(
+        f.last().contains("k") && f.last().contains("NaN"),
+        "{}",
+        f.last()
+    );
     assert_eq!(f.set(vr::K, 11.0), fmi2Error);
     assert!(f.last().contains("outside"), "{}", f.last());
     assert_eq!(f.set(vr::Y, 1.0), fmi2Error, "outputs cannot be set");
@@ -252,16 +331,37 @@ fn bad_values_and_references_are_rejected_and_named() {
     assert!(f.last().contains("n is Integer"), "{}", f.last());
     f.init();
     assert_eq!(f.set(vr::U, f64::INFINITY), fmi2Error);
-    assert_eq!(f.set(vr::K, 3.0), fmi2Error, "fixed parameter after initialisation");
-    assert!(f.last().contains("cannot be set in state stepComplete"), "{}", f.last());
-    assert_eq!(f.set(vr::G, 3.0), fmi2OK, "tunable parameter after initialisation");
+    assert_eq!(
+        f.set(vr::K, 3.0),
+        fmi2Error,
+        "fixed parameter after initialisation"
+    );
+    assert!(
+        f.last().contains("cannot be set in state stepComplete"),
+        "{}",
+        f.last()
+    );
+    assert_eq!(
+        f.set(vr::G, 3.0),
+        fmi2OK,
+        "tunable parameter after initialisation"
+    );
     // Null pointers.
-    assert_eq!(unsafe { e::get_real::<Gain>(f.c, std::ptr::null(), 1, std::ptr::null_mut()) }, fmi2Error);
-    assert_eq!(unsafe { e::do_step::<Gain>(std::ptr::null_mut(), 0.0, 1.0, 0) }, fmi2Error);
+    assert_eq!(
+        unsafe { e::get_real::<Gain>(f.c, std::ptr::null(), 1, std::ptr::null_mut()) },
+        fmi2Error
+    );
+    assert_eq!(
+        unsafe { e::do_step::<Gain>(std::ptr::null_mut(), 0.0, 1.0, 0) },
+        fmi2Error
+    );
     // An atomic multi-set: the valid first value is not applied when the second is rejected.
     let vrs = [vr::U, vr::U];
     let vals = [5.0, f64::NAN];
-    assert_eq!(unsafe { e::set_real::<Gain>(f.c, vrs.as_ptr(), 2, vals.as_ptr()) }, fmi2Error);
+    assert_eq!(
+        unsafe { e::set_real::<Gain>(f.c, vrs.as_ptr(), 2, vals.as_ptr()) },
+        fmi2Error
+    );
     assert_eq!(f.get(vr::U), (fmi2OK, 0.0));
 }
 
@@ -285,7 +385,10 @@ fn discard_and_panic_do_not_crash() {
     f.set(vr::U, 2e6);
     assert_eq!(f.step(0.0, 1.0), fmi2Discard);
     let mut term = 0;
-    assert_eq!(unsafe { e::get_boolean_status::<Gain>(f.c, fmi2Terminated, &mut term) }, fmi2OK);
+    assert_eq!(
+        unsafe { e::get_boolean_status::<Gain>(f.c, fmi2Terminated, &mut term) },
+        fmi2OK
+    );
     assert_eq!(term, 1);
     let g = Fmu::ok();
     g.init();
@@ -310,19 +413,37 @@ fn fmu_state_round_trips_in_memory_and_serialized() {
     assert_eq!(f.get(vr::Y).1, 2.0);
     assert_eq!(f.step(1.0, 1.0), fmi2OK, "time restored with the state");
     let mut size = 0usize;
-    assert_eq!(unsafe { e::serialized_fmu_state_size::<Gain>(f.c, s, &mut size) }, fmi2OK);
+    assert_eq!(
+        unsafe { e::serialized_fmu_state_size::<Gain>(f.c, s, &mut size) },
+        fmi2OK
+    );
     let mut buf = vec![0 as fmi2Byte; size];
-    assert_eq!(unsafe { e::serialize_fmu_state::<Gain>(f.c, s, buf.as_mut_ptr(), size) }, fmi2OK);
-    assert_eq!(unsafe { e::serialize_fmu_state::<Gain>(f.c, s, buf.as_mut_ptr(), size - 1) }, fmi2Error);
+    assert_eq!(
+        unsafe { e::serialize_fmu_state::<Gain>(f.c, s, buf.as_mut_ptr(), size) },
+        fmi2OK
+    );
+    assert_eq!(
+        unsafe { e::serialize_fmu_state::<Gain>(f.c, s, buf.as_mut_ptr(), size - 1) },
+        fmi2Error
+    );
     let g = Fmu::ok();
     let mut s2: fmi2FMUstate = std::ptr::null_mut();
-    assert_eq!(unsafe { e::deserialize_fmu_state::<Gain>(g.c, buf.as_ptr(), size, &mut s2) }, fmi2OK);
+    assert_eq!(
+        unsafe { e::deserialize_fmu_state::<Gain>(g.c, buf.as_ptr(), size, &mut s2) },
+        fmi2OK
+    );
     assert_eq!(unsafe { e::set_fmu_state::<Gain>(g.c, s2) }, fmi2OK);
     assert_eq!(g.get(vr::Y).1, 2.0);
     buf[0] ^= 1;
     let mut s3: fmi2FMUstate = std::ptr::null_mut();
-    assert_eq!(unsafe { e::deserialize_fmu_state::<Gain>(g.c, buf.as_ptr(), size, &mut s3) }, fmi2Error);
-    assert_eq!(unsafe { e::deserialize_fmu_state::<Gain>(g.c, buf.as_ptr(), 10, &mut s3) }, fmi2Error);
+    assert_eq!(
+        unsafe { e::deserialize_fmu_state::<Gain>(g.c, buf.as_ptr(), size, &mut s3) },
+        fmi2Error
+    );
+    assert_eq!(
+        unsafe { e::deserialize_fmu_state::<Gain>(g.c, buf.as_ptr(), 10, &mut s3) },
+        fmi2Error
+    );
     for st in [&mut s, &mut s2] {
         assert_eq!(unsafe { e::free_fmu_state::<Gain>(f.c, st) }, fmi2OK);
         assert!(st.is_null());
@@ -333,16 +454,28 @@ fn fmu_state_round_trips_in_memory_and_serialized() {
 fn strings_and_logging_categories() {
     let f = Fmu::ok();
     let (r, v) = (vr::NAME, CString::new("renamed 100%").unwrap());
-    assert_eq!(unsafe { e::set_string::<Gain>(f.c, &r, 1, &v.as_ptr()) }, fmi2OK);
+    assert_eq!(
+        unsafe { e::set_string::<Gain>(f.c, &r, 1, &v.as_ptr()) },
+        fmi2OK
+    );
     f.init();
     let mut p: fmi2String = std::ptr::null();
     assert_eq!(unsafe { e::get_string::<Gain>(f.c, &r, 1, &mut p) }, fmi2OK);
-    assert_eq!(unsafe { CStr::from_ptr(p) }.to_str().unwrap(), "renamed 100%");
+    assert_eq!(
+        unsafe { CStr::from_ptr(p) }.to_str().unwrap(),
+        "renamed 100%"
+    );
     let bad = CString::new("logNothing").unwrap();
-    assert_eq!(unsafe { e::set_debug_logging::<Gain>(f.c, 1, 1, &bad.as_ptr()) }, fmi2Error);
+    assert_eq!(
+        unsafe { e::set_debug_logging::<Gain>(f.c, 1, 1, &bad.as_ptr()) },
+        fmi2Error
+    );
     assert!(f.last().contains("logNothing") && f.last().contains("logEvents"));
     let good = CString::new("logEvents").unwrap();
-    assert_eq!(unsafe { e::set_debug_logging::<Gain>(f.c, 1, 1, &good.as_ptr()) }, fmi2OK);
+    assert_eq!(
+        unsafe { e::set_debug_logging::<Gain>(f.c, 1, 1, &good.as_ptr()) },
+        fmi2OK
+    );
     // '%' is doubled so that a printf-style logger prints the message verbatim.
     f.set(99, 0.0);
     assert!(!f.last().contains('%') || f.last().contains("%%"));
@@ -368,7 +501,13 @@ fn model_description_is_valid_and_guid_follows_the_table() {
     assert!(xml.contains("<Unknown index=\"2\" dependencies=\"\"/>"));
     assert!(xml.contains(&MD.guid()));
     assert!(xml.contains("causality=\"parameter\" variability=\"fixed\" initial=\"exact\""));
-    assert_eq!(hevsim_fmi2::entry::resource_path("file:///a/b%20c/"), Some("/a/b c/".into()));
-    assert_eq!(hevsim_fmi2::entry::resource_path("file:/x"), Some("/x".into()));
+    assert_eq!(
+        hevsim_fmi2::entry::resource_path("file:///a/b%20c/"),
+        Some("/a/b c/".into())
+    );
+    assert_eq!(
+        hevsim_fmi2::entry::resource_path("file:/x"),
+        Some("/x".into())
+    );
     assert_eq!(hevsim_fmi2::entry::resource_path("http://x"), None);
 }

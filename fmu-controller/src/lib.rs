@@ -4,9 +4,15 @@
 //! (`run_kind`), each fmi2DoStep records the previous transition and chooses the next EM torque, and fmi2Terminate
 //! evaluates the episode and writes the file (the paper's update at rest). A run that is reset or freed without
 //! fmi2Terminate leaves the file as it was.
+#![allow(non_snake_case)] // the library is named after the modelIdentifier, as FMI requires
 
-use hevsim_control::{Controller, EpisodeSummary, LearningMode, Observation, QConfig, Settings, Strategy, WarmStart};
-use hevsim_fmi2::{export_fmu, Causality, InstantiateContext, Logger, Model, ModelDescription, Start, StepError, Var};
+use hevsim_control::{
+    Controller, EpisodeSummary, LearningMode, Observation, QConfig, Settings, Strategy, WarmStart,
+};
+use hevsim_fmi2::{
+    export_fmu, Causality, InstantiateContext, Logger, Model, ModelDescription, Start, StepError,
+    Var,
+};
 use hevsim_model_description::controller::{self, vr};
 use hevsim_model_description::powertrain_params as pt;
 use hevsim_powertrain::maps::Maps;
@@ -77,7 +83,11 @@ impl ControllerFmu {
         let strategy = match p.strategy.as_str() {
             "qlearning" => Strategy::QLearning,
             "ecms" => Strategy::Ecms,
-            s => return Err(format!("strategy: {s:?} is not one of \"qlearning\", \"ecms\"")),
+            s => {
+                return Err(format!(
+                    "strategy: {s:?} is not one of \"qlearning\", \"ecms\""
+                ))
+            }
         };
         let warm_start: WarmStart = p.warm_start.parse().map_err(|e| format!("{e}"))?;
         let learning = match p.learning.as_str() {
@@ -105,7 +115,10 @@ impl ControllerFmu {
             };
             let maps = Maps::cached_from_dir(&dir).map_err(|e| format!("ECMS model: {e}"))?;
             // Only the powertrain constants of `self.powertrain` are settable here; the rest keep the defaults.
-            Some(Box::new(Powertrain::try_new(self.powertrain.clone(), maps).map_err(|e| format!("ECMS model: {e}"))?))
+            Some(Box::new(
+                Powertrain::try_new(self.powertrain.clone(), maps)
+                    .map_err(|e| format!("ECMS model: {e}"))?,
+            ))
         } else {
             None
         };
@@ -133,7 +146,6 @@ impl ControllerFmu {
             _ => return None,
         })
     }
-
 }
 
 impl Model for ControllerFmu {
@@ -150,7 +162,11 @@ impl Model for ControllerFmu {
             summary: None,
         };
         // The variable table's start values are the FMU's defaults.
-        for v in controller::DESCRIPTION.variables.iter().filter(|v| matches!(v.causality, Causality::Parameter | Causality::Input)) {
+        for v in controller::DESCRIPTION
+            .variables
+            .iter()
+            .filter(|v| matches!(v.causality, Causality::Parameter | Causality::Input))
+        {
             apply_start(&mut m, v)?;
         }
         Ok(m)
@@ -175,7 +191,8 @@ impl Model for ControllerFmu {
             *f = v;
             return Ok(());
         }
-        pt::set_real(&mut self.powertrain, r, v).ok_or(format!("Real value reference {r} is not settable"))
+        pt::set_real(&mut self.powertrain, r, v)
+            .ok_or(format!("Real value reference {r} is not settable"))
     }
 
     fn get_integer(&self, r: u32) -> i32 {
@@ -183,7 +200,11 @@ impl Model for ControllerFmu {
         match r {
             vr::ITERATION => st.map_or(0, |s| s.iteration as i32),
             vr::UPDATES => st.map_or(0, |s| s.updates as i32),
-            vr::RUN_KIND => self.controller.as_ref().and_then(|c| c.run_kind()).map_or(-1, |k| k.code()),
+            vr::RUN_KIND => self
+                .controller
+                .as_ref()
+                .and_then(|c| c.run_kind())
+                .map_or(-1, |k| k.code()),
             vr::SEED => self.p.seed,
             _ => pt::get_integer(&self.powertrain, r).unwrap_or(0),
         }
@@ -194,7 +215,8 @@ impl Model for ControllerFmu {
             self.p.seed = v;
             return Ok(());
         }
-        pt::set_integer(&mut self.powertrain, r, v).ok_or(format!("Integer value reference {r} is not settable"))
+        pt::set_integer(&mut self.powertrain, r, v)
+            .ok_or(format!("Integer value reference {r} is not settable"))
     }
 
     fn get_boolean(&self, r: u32) -> bool {
@@ -202,7 +224,9 @@ impl Model for ControllerFmu {
         match r {
             vr::IMPROVING => st.is_some_and(|s| s.improving),
             vr::Q_UPDATED => self.summary.as_ref().is_some_and(|s| s.accepted),
-            vr::NEXT_RUN_GREEDY => st.is_some_and(|s| s.next_run == hevsim_control::NextRun::Greedy),
+            vr::NEXT_RUN_GREEDY => {
+                st.is_some_and(|s| s.next_run == hevsim_control::NextRun::Greedy)
+            }
             _ => false,
         }
     }
@@ -225,7 +249,8 @@ impl Model for ControllerFmu {
             *f = v.to_owned();
             return Ok(());
         }
-        pt::set_string(&mut self.powertrain, r, v).ok_or(format!("String value reference {r} is not settable"))?
+        pt::set_string(&mut self.powertrain, r, v)
+            .ok_or(format!("String value reference {r} is not settable"))?
     }
 
     fn exit_initialization(&mut self, _start_time: f64, log: &Logger) -> Result<(), String> {
@@ -250,19 +275,27 @@ impl Model for ControllerFmu {
                 "communicationStepSize {h} s: the controller acts every {SUPERVISORY_STEP} s (the reward's dt)"
             )));
         }
-        let c = self.controller.as_mut().ok_or_else(|| StepError::Error("no episode is running".into()))?;
-        c.step(&self.p.reals.obs).map_err(|e| StepError::Error(e.to_string()))?;
+        let c = self
+            .controller
+            .as_mut()
+            .ok_or_else(|| StepError::Error("no episode is running".into()))?;
+        c.step(&self.p.reals.obs)
+            .map_err(|e| StepError::Error(e.to_string()))?;
         Ok(())
     }
 
     fn terminate(&mut self, log: &Logger) -> Result<(), String> {
-        let Some(c) = self.controller.as_mut() else { return Ok(()) };
+        let Some(c) = self.controller.as_mut() else {
+            return Ok(());
+        };
         if c.status().steps == 0 {
             c.abort_episode();
             log.event("terminated before the first step: nothing learned, nothing written");
             return Ok(());
         }
-        let s = c.finish_episode(&self.p.reals.obs).map_err(|e| e.to_string())?;
+        let s = c
+            .finish_episode(&self.p.reals.obs)
+            .map_err(|e| e.to_string())?;
         log.event(&format!(
             "episode {} of iteration {}: return {}, accepted {}, R_tot {}, iteration {} complete {}, next run {}, saved {}",
             s.run.as_str(),

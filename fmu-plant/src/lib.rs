@@ -1,15 +1,17 @@
 //! HevPlant.fmu: [`hevsim_powertrain::plant::Plant`] behind the plant variable table.
+#![allow(non_snake_case)] // the library is named after the modelIdentifier, as FMI requires
 
-use hevsim_fmi2::{export_fmu, InstantiateContext, Logger, Model, ModelDescription, StepError, Var};
+use hevsim_fmi2::{
+    export_fmu, InstantiateContext, Logger, Model, ModelDescription, StepError, Var,
+};
 use hevsim_model_description::plant::{self, vr};
 use hevsim_model_description::powertrain_params as pt;
 use hevsim_powertrain::maps::Maps;
 use hevsim_powertrain::params::PlantParams;
 use hevsim_powertrain::plant::{Plant, PlantOutputs, PlantState};
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
-use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex, OnceLock};
+use std::path::Path;
+use std::sync::Arc;
 
 /// More sub-steps than this in one fmi2DoStep is refused (fmi2Discard) rather than left to run for hours.
 const MAX_SUBSTEPS_PER_STEP: f64 = 1e7;
@@ -36,18 +38,6 @@ struct Saved {
     inputs: Inputs,
 }
 
-/// Maps are immutable: parse each resources folder once per process, not at every fmi2Instantiate / fmi2Reset.
-fn load_maps(dir: &Path) -> Result<Arc<Maps>, String> {
-    static CACHE: OnceLock<Mutex<HashMap<PathBuf, Arc<Maps>>>> = OnceLock::new();
-    let cache = CACHE.get_or_init(Default::default);
-    if let Some(m) = cache.lock().map_err(|_| "map cache poisoned")?.get(dir) {
-        return Ok(m.clone());
-    }
-    let maps = Arc::new(Maps::from_dir(dir).map_err(|e| format!("cannot load the component maps: {e}"))?);
-    cache.lock().map_err(|_| "map cache poisoned")?.insert(dir.to_owned(), maps.clone());
-    Ok(maps)
-}
-
 fn resources(ctx: &InstantiateContext) -> Result<&Path, String> {
     match (&ctx.resources, &ctx.resource_location) {
         (Some(p), _) => Ok(p),
@@ -60,7 +50,8 @@ fn resources(ctx: &InstantiateContext) -> Result<&Path, String> {
 
 impl PlantFmu {
     fn rebuild(&mut self) -> Result<(), String> {
-        self.plant = Plant::new(self.params.clone(), self.maps.clone()).map_err(|e| e.to_string())?;
+        self.plant =
+            Plant::new(self.params.clone(), self.maps.clone()).map_err(|e| e.to_string())?;
         Ok(())
     }
     fn outputs(&self) -> PlantOutputs {
@@ -74,14 +65,28 @@ impl Model for PlantFmu {
     }
 
     fn instantiate(ctx: &InstantiateContext, _log: &Logger) -> Result<Self, String> {
-        let maps = load_maps(resources(ctx)?)?;
+        let maps = Maps::cached_from_dir(resources(ctx)?)
+            .map_err(|e| format!("cannot load the component maps: {e}"))?;
         let mut params = PlantParams::default();
         // The variable table's start values are the FMU's defaults.
-        for v in plant::DESCRIPTION.variables.iter().filter(|v| v.causality == hevsim_fmi2::Causality::Parameter) {
+        for v in plant::DESCRIPTION
+            .variables
+            .iter()
+            .filter(|v| v.causality == hevsim_fmi2::Causality::Parameter)
+        {
             apply_start(&mut params, v)?;
         }
         let plant = Plant::new(params.clone(), maps.clone()).map_err(|e| e.to_string())?;
-        Ok(PlantFmu { params, maps, plant, inputs: Inputs { speed_ref: 0.0, speed_ref_der: 0.0, em_torque_cmd: 0.0 } })
+        Ok(PlantFmu {
+            params,
+            maps,
+            plant,
+            inputs: Inputs {
+                speed_ref: 0.0,
+                speed_ref_der: 0.0,
+                em_torque_cmd: 0.0,
+            },
+        })
     }
 
     fn get_real(&self, r: u32) -> f64 {
@@ -109,7 +114,8 @@ impl Model for PlantFmu {
             vr::SPEED_REF => self.inputs.speed_ref = v,
             vr::EM_TORQUE_CMD => self.inputs.em_torque_cmd = v,
             _ => {
-                plant::set_real_param(&mut self.params, r, v).ok_or(format!("Real value reference {r} is not settable"))?;
+                plant::set_real_param(&mut self.params, r, v)
+                    .ok_or(format!("Real value reference {r} is not settable"))?;
                 // Outputs during initialisation follow the parameters set so far; a combination that is not yet
                 // consistent (e.g. soc_min set before soc_max) is reported at fmi2ExitInitializationMode.
                 let _ = self.rebuild();
@@ -126,7 +132,8 @@ impl Model for PlantFmu {
     }
 
     fn set_integer(&mut self, r: u32, v: i32) -> Result<(), String> {
-        pt::set_integer(&mut self.params, r, v).ok_or(format!("Integer value reference {r} is not settable"))?;
+        pt::set_integer(&mut self.params, r, v)
+            .ok_or(format!("Integer value reference {r} is not settable"))?;
         let _ = self.rebuild();
         Ok(())
     }
@@ -136,7 +143,8 @@ impl Model for PlantFmu {
     }
 
     fn set_string(&mut self, r: u32, v: &str) -> Result<(), String> {
-        pt::set_string(&mut self.params, r, v).ok_or(format!("String value reference {r} is not settable"))??;
+        pt::set_string(&mut self.params, r, v)
+            .ok_or(format!("String value reference {r} is not settable"))??;
         let _ = self.rebuild();
         Ok(())
     }
@@ -147,8 +155,12 @@ impl Model for PlantFmu {
                 self.inputs.speed_ref_der = v;
                 Ok(())
             }
-            (vr::SPEED_REF, _) => Err(format!("speed_ref: derivative order {order} is not supported (only 1)")),
-            _ => Err(format!("value reference {r}: only speed_ref takes an input derivative")),
+            (vr::SPEED_REF, _) => Err(format!(
+                "speed_ref: derivative order {order} is not supported (only 1)"
+            )),
+            _ => Err(format!(
+                "value reference {r}: only speed_ref takes an input derivative"
+            )),
         }
     }
 
@@ -172,17 +184,23 @@ impl Model for PlantFmu {
             )));
         }
         let i = self.inputs;
-        self.plant.step(t, h, i.speed_ref, i.speed_ref_der, i.em_torque_cmd);
-        Ok(())
+        self.plant
+            .step(t, h, i.speed_ref, i.speed_ref_der, i.em_torque_cmd)
+            .map_err(|e| StepError::Error(e.to_string()))
     }
 
     fn save_state(&self) -> Result<Vec<u8>, String> {
-        let saved = Saved { params: self.params.clone(), state: self.plant.state(), inputs: self.inputs };
+        let saved = Saved {
+            params: self.params.clone(),
+            state: self.plant.state(),
+            inputs: self.inputs,
+        };
         serde_json::to_vec(&saved).map_err(|e| format!("cannot save the plant state: {e}"))
     }
 
     fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
-        let saved: Saved = serde_json::from_slice(bytes).map_err(|e| format!("not a HevPlant state: {e}"))?;
+        let saved: Saved =
+            serde_json::from_slice(bytes).map_err(|e| format!("not a HevPlant state: {e}"))?;
         self.params = saved.params;
         self.rebuild()?;
         self.plant.set_state(saved.state);
@@ -196,7 +214,9 @@ fn apply_start(p: &mut PlantParams, v: &Var) -> Result<(), String> {
     let ok = match v.start {
         Start::Real(x) => plant::set_real_param(p, v.vr, x).is_some(),
         Start::Integer(x) => pt::set_integer(p, v.vr, x).is_some(),
-        Start::String(s) => pt::set_string(p, v.vr, s).map(|r| r.is_ok()).unwrap_or(false),
+        Start::String(s) => pt::set_string(p, v.vr, s)
+            .map(|r| r.is_ok())
+            .unwrap_or(false),
         _ => false,
     };
     if ok {

@@ -35,7 +35,10 @@ fn pythonfmu_fmu_runs() {
         .output()
         .map(|o| o.status.success())
         .unwrap_or(false);
-    assert!(has, "{python} has no pythonfmu package: run through `cargo xtask test` or set HEVSIM_PYTHON");
+    assert!(
+        has,
+        "{python} has no pythonfmu package: run through `cargo xtask test` or set HEVSIM_PYTHON"
+    );
     let dir = tempfile::tempdir().unwrap();
     let script = dir.path().join("pygain.py");
     std::fs::write(&script, SCRIPT).unwrap();

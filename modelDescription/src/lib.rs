@@ -13,7 +13,10 @@ use hevsim_fmi2::Var;
 
 /// Concatenates two variable lists at compile time (`N` must be the sum of their lengths).
 pub const fn concat<const N: usize>(a: &[Var], b: &[Var]) -> [Var; N] {
-    assert!(a.len() + b.len() == N, "concat: N must equal the total length");
+    assert!(
+        a.len() + b.len() == N,
+        "concat: N must equal the total length"
+    );
     let mut out = [Var::real(""); N];
     let mut i = 0;
     while i < a.len() {

@@ -36,11 +36,11 @@ variables! {
         SOC_INIT = 207 => Var::real("soc_init").parameter().start_real(0.6).range(0.0, 1.0).desc("Initial state of charge"),
         TORQUE_REF = 208 => Var::real("torque_ref").parameter().unit("N.m").start_real(400.0).min(1.0)
             .desc("T_ref: torque demand at full accelerator pedal (paper eq. 18)"),
-        DRIVER_KP = 209 => Var::real("driver_kp").parameter().unit("s/m").start_real(0.5).min(0.0)
+        DRIVER_KP = 209 => Var::real("driver_kp").parameter().unit("s/m").start_real(1.0).min(0.0)
             .desc("Driver PI proportional gain (pedal per m/s of speed error)"),
         DRIVER_KI = 210 => Var::real("driver_ki").parameter().unit("1/m").start_real(0.1).min(0.0)
             .desc("Driver PI integral gain (pedal per m of integrated speed error)"),
-        DRIVER_KD = 211 => Var::real("driver_kd").parameter().unit("s").start_real(0.0).min(0.0)
+        DRIVER_KD = 211 => Var::real("driver_kd").parameter().unit("s2/m").start_real(0.0).min(0.0)
             .desc("Driver derivative gain (pedal per m/s2 of speed-error rate); 0 = PI"),
         SUBSTEP = 212 => Var::real("substep").parameter().unit("s").start_real(0.1).range(1e-4, 1.0)
             .desc("Fixed integration sub-step inside a communication step"),
@@ -102,5 +102,7 @@ pub fn set_real_param(p: &mut PlantParams, r: u32, v: f64) -> Option<()> {
 }
 
 pub fn get_real_param(p: &PlantParams, r: u32) -> Option<f64> {
-    field_mut(&mut p.clone(), r).map(|f| *f).or_else(|| crate::powertrain_params::get_real(p, r))
+    field_mut(&mut p.clone(), r)
+        .map(|f| *f)
+        .or_else(|| crate::powertrain_params::get_real(p, r))
 }

@@ -17,9 +17,9 @@ variables! {
             .desc("Final drive ratio r_fd (paper Table 1)"),
         TRANSMISSION_EFFICIENCY = 106 => Var::real("transmission_efficiency").parameter().start_real(0.95).range(0.01, 1.0)
             .desc("Gearbox and final drive efficiency eta_trans (ours)"),
-        SHIFT_UP_SPEED = 107 => Var::real("shift_up_speed").parameter().unit("rpm").start_real(2500.0).range(800.0, 6000.0)
+        SHIFT_UP_SPEED = 107 => Var::real("shift_up_speed").parameter().unit("rpm").start_real(3000.0).range(800.0, 6000.0)
             .desc("Upshift when the engine would run faster than this"),
-        SHIFT_DOWN_SPEED = 108 => Var::real("shift_down_speed").parameter().unit("rpm").start_real(1200.0).range(800.0, 6000.0)
+        SHIFT_DOWN_SPEED = 108 => Var::real("shift_down_speed").parameter().unit("rpm").start_real(1300.0).range(800.0, 6000.0)
             .desc("Downshift when the engine would run slower than this"),
         ENGINE_IDLE_SPEED = 109 => Var::real("engine_idle_speed").parameter().unit("rpm").start_real(800.0).range(100.0, 3000.0)
             .desc("Engine idle speed (paper Table 1)"),

@@ -12,14 +12,50 @@ fn tables_are_valid() {
 
 #[test]
 fn public_names_are_present() {
-    for n in ["speed_ref", "em_torque_cmd", "vehicle_speed", "torque_demand", "soc", "fuel_rate", "battery_power",
-        "engine_torque", "engine_speed", "em_torque", "em_speed", "gear", "fuel_mass", "distance", "soc_init", "substep"] {
+    for n in [
+        "speed_ref",
+        "em_torque_cmd",
+        "vehicle_speed",
+        "torque_demand",
+        "soc",
+        "fuel_rate",
+        "battery_power",
+        "engine_torque",
+        "engine_speed",
+        "em_torque",
+        "em_speed",
+        "gear",
+        "fuel_mass",
+        "distance",
+        "soc_init",
+        "substep",
+    ] {
         assert!(plant::DESCRIPTION.by_name(n).is_some(), "plant lacks {n}");
     }
-    for n in ["vehicle_speed", "torque_demand", "soc", "fuel_rate", "battery_power", "em_torque_cmd", "reward",
-        "episode_return", "strategy", "warm_start", "learning", "epsilon", "alpha", "gamma", "seed", "qtable_path",
-        "s_dis", "s_chg"] {
-        assert!(controller::DESCRIPTION.by_name(n).is_some(), "controller lacks {n}");
+    for n in [
+        "vehicle_speed",
+        "torque_demand",
+        "soc",
+        "fuel_rate",
+        "battery_power",
+        "em_torque_cmd",
+        "reward",
+        "episode_return",
+        "strategy",
+        "warm_start",
+        "learning",
+        "epsilon",
+        "alpha",
+        "gamma",
+        "seed",
+        "qtable_path",
+        "s_dis",
+        "s_chg",
+    ] {
+        assert!(
+            controller::DESCRIPTION.by_name(n).is_some(),
+            "controller lacks {n}"
+        );
     }
 }
 
@@ -27,14 +63,28 @@ fn public_names_are_present() {
 #[test]
 fn plant_parameter_starts_equal_the_physics_defaults() {
     let d = PlantParams::default();
-    for v in plant::DESCRIPTION.variables.iter().filter(|v| v.causality == Causality::Parameter) {
+    for v in plant::DESCRIPTION
+        .variables
+        .iter()
+        .filter(|v| v.causality == Causality::Parameter)
+    {
         match v.start {
             Start::Real(x) => {
-                let got = plant::get_real_param(&d, v.vr).unwrap_or_else(|| panic!("{} has no binding", v.name));
-                assert_eq!(got, x, "{}: table start {x}, PlantParams::default() {got}", v.name);
+                let got = plant::get_real_param(&d, v.vr)
+                    .unwrap_or_else(|| panic!("{} has no binding", v.name));
+                assert_eq!(
+                    got, x,
+                    "{}: table start {x}, PlantParams::default() {got}",
+                    v.name
+                );
                 let mut p = d.clone();
                 plant::set_real_param(&mut p, v.vr, x + 1.0).unwrap();
-                assert_eq!(plant::get_real_param(&p, v.vr), Some(x + 1.0), "{} binding is not symmetric", v.name);
+                assert_eq!(
+                    plant::get_real_param(&p, v.vr),
+                    Some(x + 1.0),
+                    "{} binding is not symmetric",
+                    v.name
+                );
             }
             Start::Integer(x) => assert_eq!(pt::get_integer(&d, v.vr), Some(x), "{}", v.name),
             Start::String(x) => assert_eq!(pt::get_string(&d, v.vr), Some(x), "{}", v.name),

@@ -12,5 +12,30 @@
 //! - `cycle::DriveCycle::{builtin(name), from_csv_path(&Path), from_csv_str(name, &str)}` with pub `time_s`,
 //!   `speed_mps`, `name`; `speed_at(t)`, `slope_at(t)`.
 //! - `units`: MPH_TO_MPS = 0.44704, G_PER_US_GALLON = 2835.0.
+//!
+//! Additions: `Plant::step` returns `Result<(), StepError>` (negative/NaN step or NaN input);
+//! `Plant::update_outputs(speed_ref, em_torque_cmd)` refreshes the instantaneous outputs without advancing time
+//! (they depend directly on both inputs); `PlantState::{to_bytes, from_bytes}` is an exact binary encoding;
+//! `Plant::ledger()` gives the [`plant::EnergyLedger`]; `Powertrain::operating_point_braking` adds the brake pedal;
+//! `Maps::embedded_arc()` is a parsed-once shared copy; `baseline::rule_based_em_torque` is the simple split used
+//! by the tests and the benchmark.
 
+pub mod baseline;
+pub mod battery;
+pub mod cycle;
+pub mod driver;
+pub mod em;
+pub mod engine;
+pub mod gearbox;
+pub mod maps;
 pub mod params;
+pub mod plant;
+pub mod powertrain;
+pub mod units;
+pub mod vehicle;
+
+pub use cycle::{CycleError, DriveCycle};
+pub use maps::{MapError, Maps, MAP_FILES};
+pub use params::{ParamError, PlantParams, SplitMode};
+pub use plant::{EnergyLedger, Plant, PlantOutputs, PlantState, StepError};
+pub use powertrain::{OperatingPoint, Powertrain};

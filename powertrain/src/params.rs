@@ -2,14 +2,17 @@
 //! leaves open (README, "Plant parameters"). Each field is an FMU parameter of the same name.
 
 use serde::{Deserialize, Serialize};
+use std::fmt;
 
 /// How the supervisor's EM torque is taken out of the driver's torque demand.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum SplitMode {
     /// `T_ice = T_dmd - T_em * (r_EM * eta_EM_mech) / (r_gear * r_fd * eta_trans)`: the wheel force equals the
-    /// driver's demand whatever the split.
+    /// driver's demand whatever the split. `T_em` is the supervisor's torque after the EM/battery limits (so the
+    /// engine fills an EM shortfall), and `eta_EM_mech` becomes `1/eta_EM_mech` when `T_em < 0` (power then flows
+    /// from the wheels into the EM, so the reduction-gear loss must stay a loss).
     Wheel,
-    /// Paper eq. (19) taken literally: `T_ice = T_dmd - T_em`, although the two act through different ratios.
+    /// Paper eq. (19) taken literally: `T_ice = T_dmd - T_em_cmd`, although the two act through different ratios.
     Paper,
 }
 
@@ -32,41 +35,330 @@ impl SplitMode {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PlantParams {
     // vehicle
-    pub mass: f64,                    // kg, curb weight (Table 1)
-    pub drag_coefficient: f64,        // 1
-    pub frontal_area: f64,            // m2
-    pub rolling_resistance: f64,      // 1
-    pub wheel_radius: f64,            // m
-    pub air_density: f64,             // kg/m3
-    pub gravity: f64,                 // m/s2
-    pub road_grade: f64,              // rad
+    /// kg, curb weight (Table 1: 1636).
+    pub mass: f64,
+    /// Aerodynamic drag coefficient (our default 0.30).
+    pub drag_coefficient: f64,
+    /// m², frontal area (our default 2.2).
+    pub frontal_area: f64,
+    /// Rolling-resistance coefficient (our default 0.009).
+    pub rolling_resistance: f64,
+    /// m, wheel radius, front and rear (our default 0.31).
+    pub wheel_radius: f64,
+    /// kg/m³ (1.2).
+    pub air_density: f64,
+    /// m/s² (9.81).
+    pub gravity: f64,
+    /// rad, road slope beta, positive uphill (0).
+    pub road_grade: f64,
     // transmission
-    pub gear_ratios: [f64; 4],        // Table 1
-    pub final_drive_ratio: f64,       // Table 1
-    pub transmission_efficiency: f64, // 1
-    pub shift_up_speed: f64,          // rpm: upshift when the engine would exceed this
-    pub shift_down_speed: f64,        // rpm: downshift when the engine would fall below this
+    /// Gear ratios 1st..4th (Table 1: 2.847 / 1.552 / 1.000 / 0.700).
+    pub gear_ratios: [f64; 4],
+    /// Final drive (Table 1: 4.13).
+    pub final_drive_ratio: f64,
+    /// Gearbox + final drive efficiency (our default 0.95).
+    pub transmission_efficiency: f64,
+    /// rpm: upshift when the engine would exceed this in the current gear. Default 3000: keeps the Insight-derived
+    /// engine near its best-efficiency island (about 2200 rpm) in every gear, and after an upshift from 3000 rpm the
+    /// engine lands at >= 1580 rpm (largest ratio step 1.83), well above `shift_down_speed`, so the schedule cannot
+    /// hunt. `validate` checks `shift_up_speed * r_{g+1}/r_g > shift_down_speed`.
+    pub shift_up_speed: f64,
+    /// rpm: downshift when the engine would fall below this in the current gear. Default 1300: 500 rpm above idle,
+    /// so every gear but the first keeps the engine in 800..6000 rpm; 1st gear below idle uses the slipping clutch.
+    pub shift_down_speed: f64,
     // engine
-    pub engine_idle_speed: f64,       // rpm
-    pub engine_max_speed: f64,        // rpm
-    pub fuel_lhv: f64,                // J/kg
+    /// rpm (Table 1: 800).
+    pub engine_idle_speed: f64,
+    /// rpm (Table 1: 6000).
+    pub engine_max_speed: f64,
+    /// J/kg, fuel lower heating value (ADVISOR gasoline: 42.6e6).
+    pub fuel_lhv: f64,
     // electric machine
-    pub em_reduction_ratio: f64,      // r_EM
-    pub em_mech_efficiency: f64,      // eta_EM_mech
+    /// r_EM, EM shaft to rear wheel (our default 6.0: 8532 rpm at 166 km/h).
+    pub em_reduction_ratio: f64,
+    /// eta_EM_mech of the EM reduction gear (our default 0.97).
+    pub em_mech_efficiency: f64,
     // battery
+    /// Cells in series (Table 1: 250).
     pub cells_series: u32,
+    /// Strings in parallel (Table 1: 1).
     pub cells_parallel: u32,
-    pub cell_capacity: f64,           // Ah
-    pub battery_current_max: f64,     // A, both directions
+    /// Ah per cell (Table 1: 6.5).
+    pub cell_capacity: f64,
+    /// A, pack current limit in both directions. Default 200 A (about 31 C for 6.5 Ah, a usual pulse rating of HEV
+    /// power cells): about 110 kW of discharge at mid SOC, below the pack's matched-load 126 kW, so the Rint
+    /// quadratic always has a solution and the terminal voltage stays above 65 % of OCV.
+    pub battery_current_max: f64,
+    /// No discharge below this SOC (0.3).
     pub soc_min: f64,
+    /// No charge above this SOC (0.9).
     pub soc_max: f64,
+    /// SOC at start (0.6).
     pub soc_init: f64,
     // driver
-    pub torque_ref: f64,              // N.m, T_ref: full accelerator pedal at the transmission input
-    pub driver_kp: f64,               // 1/(m/s)
-    pub driver_ki: f64,               // 1/m
-    pub driver_kd: f64,               // s/m
+    /// N.m, T_ref: full accelerator pedal at the transmission input (400).
+    pub torque_ref: f64,
+    /// 1/(m/s), proportional gain of the driver PI on the speed error. Default 1.0 (see `driver` docs for tuning).
+    pub driver_kp: f64,
+    /// 1/m, integral gain. Default 0.1.
+    pub driver_ki: f64,
+    /// s/m, derivative gain (0 = PI).
+    pub driver_kd: f64,
     // supervisory split and numerics
+    /// How the supervisor's EM torque is subtracted from the driver's demand (default `Wheel`).
     pub split: SplitMode,
-    pub substep: f64,                 // s
+    /// s, fixed integration sub-step inside a communication step (0.1).
+    pub substep: f64,
+}
+
+impl Default for PlantParams {
+    fn default() -> Self {
+        PlantParams {
+            mass: 1636.0,
+            drag_coefficient: 0.30,
+            frontal_area: 2.2,
+            rolling_resistance: 0.009,
+            wheel_radius: 0.31,
+            air_density: 1.2,
+            gravity: 9.81,
+            road_grade: 0.0,
+            gear_ratios: [2.847, 1.552, 1.0, 0.7],
+            final_drive_ratio: 4.13,
+            transmission_efficiency: 0.95,
+            shift_up_speed: 3000.0,
+            shift_down_speed: 1300.0,
+            engine_idle_speed: 800.0,
+            engine_max_speed: 6000.0,
+            fuel_lhv: 42.6e6,
+            em_reduction_ratio: 6.0,
+            em_mech_efficiency: 0.97,
+            cells_series: 250,
+            cells_parallel: 1,
+            cell_capacity: 6.5,
+            battery_current_max: 200.0,
+            soc_min: 0.3,
+            soc_max: 0.9,
+            soc_init: 0.6,
+            torque_ref: 400.0,
+            driver_kp: 1.0,
+            driver_ki: 0.1,
+            driver_kd: 0.0,
+            split: SplitMode::Wheel,
+            substep: 0.1,
+        }
+    }
+}
+
+/// A parameter value the plant cannot run with: names the FMU parameter, its value and the rule it breaks.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamError {
+    pub field: &'static str,
+    pub value: String,
+    pub reason: String,
+}
+
+impl fmt::Display for ParamError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "invalid parameter `{}` = {}: {}",
+            self.field, self.value, self.reason
+        )
+    }
+}
+
+impl std::error::Error for ParamError {}
+
+fn err(field: &'static str, value: impl fmt::Display, reason: impl Into<String>) -> ParamError {
+    ParamError {
+        field,
+        value: value.to_string(),
+        reason: reason.into(),
+    }
+}
+
+fn positive(field: &'static str, v: f64) -> Result<(), ParamError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(err(field, v, "must be finite and > 0"))
+    }
+}
+
+fn non_negative(field: &'static str, v: f64) -> Result<(), ParamError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(err(field, v, "must be finite and >= 0"))
+    }
+}
+
+fn efficiency(field: &'static str, v: f64) -> Result<(), ParamError> {
+    if v.is_finite() && v > 0.0 && v <= 1.0 {
+        Ok(())
+    } else {
+        Err(err(field, v, "an efficiency must be in (0, 1]"))
+    }
+}
+
+impl PlantParams {
+    /// Checks every field; the error names the first offending parameter and its value.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        positive("mass", self.mass)?;
+        non_negative("drag_coefficient", self.drag_coefficient)?;
+        non_negative("frontal_area", self.frontal_area)?;
+        non_negative("rolling_resistance", self.rolling_resistance)?;
+        positive("wheel_radius", self.wheel_radius)?;
+        non_negative("air_density", self.air_density)?;
+        positive("gravity", self.gravity)?;
+        if !(self.road_grade.is_finite() && self.road_grade.abs() < 0.5) {
+            return Err(err(
+                "road_grade",
+                self.road_grade,
+                "must be finite, in (-0.5, 0.5) rad",
+            ));
+        }
+        for (i, &r) in self.gear_ratios.iter().enumerate() {
+            if !(r.is_finite() && r > 0.0) {
+                return Err(err(
+                    "gear_ratios",
+                    format!("{:?}", self.gear_ratios),
+                    format!("gear {} ratio must be > 0", i + 1),
+                ));
+            }
+            if i > 0 && r >= self.gear_ratios[i - 1] {
+                return Err(err(
+                    "gear_ratios",
+                    format!("{:?}", self.gear_ratios),
+                    "ratios must strictly decrease from 1st to 4th",
+                ));
+            }
+        }
+        positive("final_drive_ratio", self.final_drive_ratio)?;
+        efficiency("transmission_efficiency", self.transmission_efficiency)?;
+        positive("engine_idle_speed", self.engine_idle_speed)?;
+        positive("engine_max_speed", self.engine_max_speed)?;
+        if self.engine_max_speed <= self.engine_idle_speed {
+            return Err(err(
+                "engine_max_speed",
+                self.engine_max_speed,
+                format!("must exceed engine_idle_speed = {}", self.engine_idle_speed),
+            ));
+        }
+        positive("shift_down_speed", self.shift_down_speed)?;
+        positive("shift_up_speed", self.shift_up_speed)?;
+        if self.shift_down_speed < self.engine_idle_speed {
+            return Err(err(
+                "shift_down_speed",
+                self.shift_down_speed,
+                format!("must be >= engine_idle_speed = {}", self.engine_idle_speed),
+            ));
+        }
+        if self.shift_up_speed > self.engine_max_speed {
+            return Err(err(
+                "shift_up_speed",
+                self.shift_up_speed,
+                format!("must be <= engine_max_speed = {}", self.engine_max_speed),
+            ));
+        }
+        for g in 0..3 {
+            let after = self.shift_up_speed * self.gear_ratios[g + 1] / self.gear_ratios[g];
+            if after <= self.shift_down_speed {
+                return Err(err(
+                    "shift_up_speed",
+                    self.shift_up_speed,
+                    format!(
+                        "after the upshift {}->{} the engine would run at {:.0} rpm <= shift_down_speed = {} (the schedule would hunt)",
+                        g + 1,
+                        g + 2,
+                        after,
+                        self.shift_down_speed
+                    ),
+                ));
+            }
+        }
+        positive("fuel_lhv", self.fuel_lhv)?;
+        positive("em_reduction_ratio", self.em_reduction_ratio)?;
+        efficiency("em_mech_efficiency", self.em_mech_efficiency)?;
+        if self.cells_series == 0 {
+            return Err(err("cells_series", self.cells_series, "must be >= 1"));
+        }
+        if self.cells_parallel == 0 {
+            return Err(err("cells_parallel", self.cells_parallel, "must be >= 1"));
+        }
+        positive("cell_capacity", self.cell_capacity)?;
+        positive("battery_current_max", self.battery_current_max)?;
+        if !(self.soc_min.is_finite() && (0.0..1.0).contains(&self.soc_min)) {
+            return Err(err("soc_min", self.soc_min, "must be in [0, 1)"));
+        }
+        if !(self.soc_max.is_finite() && self.soc_max > 0.0 && self.soc_max <= 1.0) {
+            return Err(err("soc_max", self.soc_max, "must be in (0, 1]"));
+        }
+        if !(self.soc_init.is_finite()
+            && self.soc_min < self.soc_init
+            && self.soc_init < self.soc_max)
+        {
+            return Err(err(
+                "soc_init",
+                self.soc_init,
+                format!(
+                    "must satisfy soc_min = {} < soc_init < soc_max = {}",
+                    self.soc_min, self.soc_max
+                ),
+            ));
+        }
+        positive("torque_ref", self.torque_ref)?;
+        non_negative("driver_kp", self.driver_kp)?;
+        non_negative("driver_ki", self.driver_ki)?;
+        non_negative("driver_kd", self.driver_kd)?;
+        if !(self.substep.is_finite() && self.substep > 0.0 && self.substep <= 10.0) {
+            return Err(err("substep", self.substep, "must be in (0, 10] s"));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        PlantParams::default().validate().unwrap();
+    }
+
+    #[test]
+    fn errors_name_field_and_value() {
+        type Case = (fn(&mut PlantParams), &'static str);
+        let cases: Vec<Case> = vec![
+            (|p| p.mass = -1.0, "`mass` = -1"),
+            (
+                |p| p.transmission_efficiency = 1.2,
+                "`transmission_efficiency` = 1.2",
+            ),
+            (|p| p.em_mech_efficiency = 0.0, "`em_mech_efficiency` = 0"),
+            (|p| p.soc_init = 0.95, "`soc_init` = 0.95"),
+            (|p| p.soc_init = 0.3, "`soc_init` = 0.3"),
+            (|p| p.substep = 0.0, "`substep` = 0"),
+            (|p| p.substep = f64::NAN, "`substep` = NaN"),
+            (|p| p.shift_up_speed = 2000.0, "`shift_up_speed` = 2000"),
+            (|p| p.cells_series = 0, "`cells_series` = 0"),
+            (|p| p.gear_ratios[2] = 2.0, "`gear_ratios`"),
+            (|p| p.driver_kp = -0.1, "`driver_kp` = -0.1"),
+        ];
+        for (mutate, expect) in cases {
+            let mut p = PlantParams::default();
+            mutate(&mut p);
+            let e = p.validate().expect_err(expect).to_string();
+            assert!(e.contains(expect), "{e:?} should contain {expect:?}");
+        }
+    }
+
+    #[test]
+    fn split_mode_names_round_trip() {
+        for m in [SplitMode::Wheel, SplitMode::Paper] {
+            assert_eq!(SplitMode::parse(m.as_str()), Some(m));
+        }
+        assert_eq!(SplitMode::parse("both"), None);
+    }
 }

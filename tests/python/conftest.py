@@ -154,3 +154,15 @@ def copy_fmu_without(fmu, tmp_path, drop=None, replace=None):
                 data = replace[1]
             zout.writestr(item, data)
     return out
+
+
+def assert_fmutool_clean(fmu):
+    """`fmutool -input FMU -check`: both its conformity and its semantic checks pass, nothing logged above INFO."""
+    exe = pathlib.Path(os.sys.executable).parent / "fmutool"
+    r = subprocess.run([str(exe), "-input", str(fmu), "-check"], capture_output=True, text=True)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out
+    levels = [line.split("|", 1)[0].strip() for line in out.splitlines() if "|" in line]
+    assert all(lv == "INFO" for lv in levels), out
+    assert "seems to be compliant with FMI-2.0" in out, out
+    assert "No semantic error" in out, out

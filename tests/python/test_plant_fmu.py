@@ -10,7 +10,7 @@ from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from conftest import ROOT, Instance, InstantiateError, copy_fmu_without, read_cycle, run_cargo_example
+from conftest import ROOT, Instance, assert_fmutool_clean, InstantiateError, copy_fmu_without, read_cycle, run_cargo_example
 
 OUTPUTS = ["vehicle_speed", "torque_demand", "soc", "fuel_rate", "battery_power", "engine_torque", "engine_speed",
            "em_torque", "em_speed", "gear", "fuel_mass", "distance"]
@@ -21,41 +21,57 @@ def test_validate_fmu_reports_no_problems(plant_fmu):
 
 
 def test_fmutool_check_is_clean(plant_fmu):
-    r = subprocess.run([str(ROOT / ".venv" / "bin" / "fmutool"), "-input", str(plant_fmu), "-check"],
-                       capture_output=True, text=True)
-    out = r.stdout + r.stderr
-    assert r.returncode == 0, out
-    bad = [l for l in out.splitlines() if "ERROR" in l.upper() or "WARNING" in l.upper()]
-    assert not bad, out
+    assert_fmutool_clean(plant_fmu)
 
 
-def udds_input():
-    t, v = read_cycle("udds")
-    sig = np.zeros(len(t), dtype=[("time", np.float64), ("speed_ref", np.float64)])
-    sig["time"], sig["speed_ref"] = t, v
-    return sig, t[-1]
+def rust_trajectory(mode, em):
+    """The same plant called directly in Rust (no FMI): powertrain/examples/plant_trajectory.rs."""
+    lines = run_cargo_example("hevsim-powertrain", "plant_trajectory", "udds", em, mode).strip().splitlines()
+    header = lines[0].split(",")
+    ref = np.array([[float(x) for x in l.split(",")] for l in lines[1:]])
+    return {name: ref[:, header.index(name)] for name in header}
+
+
+def assert_same_trajectory(res, ref):
+    assert len(res) == len(ref["time"])
+    for name in OUTPUTS:
+        np.testing.assert_allclose(res[name], ref[name], rtol=1e-9, atol=1e-9, err_msg=name)
 
 
 def test_simulate_fmu_udds_matches_the_rust_plant(plant_fmu):
-    sig, stop = udds_input()
-    res = simulate_fmu(str(plant_fmu), stop_time=stop, step_size=1.0, output_interval=1.0, input=sig,
-                       start_values={"em_torque_cmd": 20.0}, set_input_derivatives=True, output=OUTPUTS)
-    assert len(res) == len(sig)
-    assert res["time"][-1] == pytest.approx(stop)
-    # The same plant called directly in Rust (no FMI), same inputs: powertrain/examples/plant_trajectory.rs.
-    text = run_cargo_example("hevsim-powertrain", "plant_trajectory", "udds", 20.0)
-    lines = text.strip().splitlines()
-    header = lines[0].split(",")
-    ref = np.array([[float(x) for x in l.split(",")] for l in lines[1:]])
-    assert ref.shape[0] == len(res)
-    for name in OUTPUTS:
-        col = ref[:, header.index(name)]
-        np.testing.assert_allclose(res[name], col, rtol=1e-9, atol=1e-9, err_msg=name)
-    # And it drove the cycle: close tracking, fuel used, SOC inside the window.
-    err = np.abs(res["vehicle_speed"] - sig["speed_ref"])
-    assert np.mean(err < 2 * 0.44704) > 0.99
+    """simulate_fmu with the reference a master without input derivatives should feed: the value at the end of
+    each step. (fmpy 0.3.32's set_input_derivatives=True cannot be used: it fails for FMUs with other than nine
+    continuous inputs, and it would give the slope of the segment before t.)"""
+    t, v = read_cycle("udds")
+    sig = np.zeros(len(t), dtype=[("time", np.float64), ("speed_ref", np.float64), ("em_torque_cmd", np.float64)])
+    sig["time"], sig["em_torque_cmd"] = t, 20.0
+    sig["speed_ref"][:-1], sig["speed_ref"][-1] = v[1:], v[-1]
+    res = simulate_fmu(str(plant_fmu), stop_time=t[-1], step_size=1.0, output_interval=1.0, input=sig, output=OUTPUTS)
+    assert res["time"][-1] == pytest.approx(t[-1])
+    assert_same_trajectory(res, rust_trajectory("end", 20.0))
+    # It drove the cycle: close tracking, fuel used, SOC inside the window.
+    assert np.mean(np.abs(res["vehicle_speed"] - v) < 2 * 0.44704) > 0.99
     assert res["fuel_mass"][-1] > 100
     assert 0.3 <= res["soc"].min() and res["soc"].max() <= 0.9
+
+
+def test_input_derivatives_loop_matches_the_rust_plant(plant_fmu, tmp_path):
+    """A plain FMU2Slave loop that gives the reference at t with its slope over the step (canInterpolateInputs)."""
+    t, v = read_cycle("udds")
+    fmu = Instance(plant_fmu, tmp_path)
+    fmu.init()
+    rows = [[0.0] + [fmu.get(n) for n in OUTPUTS]]
+    for k in range(len(t) - 1):
+        fmu.set("speed_ref", v[k])
+        fmu.slave.setRealInputDerivatives([fmu.vr["speed_ref"]], [1], [(v[k + 1] - v[k]) / (t[k + 1] - t[k])])
+        fmu.set("em_torque_cmd", 20.0)
+        fmu.slave.doStep(t[k], t[k + 1] - t[k])
+        rows.append([t[k + 1]] + [fmu.get(n) for n in OUTPUTS])
+    fmu.close()
+    res = np.array([tuple(r) for r in rows], dtype=[("time", np.float64)] + [(n, np.float64) for n in OUTPUTS])
+    ref = rust_trajectory("slope", 20.0)
+    assert_same_trajectory(res, ref)
+    assert np.mean(np.abs(res["vehicle_speed"] - v) < 2 * 0.44704) > 0.99
 
 
 def test_nan_input_is_an_error_not_a_crash(plant_fmu, tmp_path):

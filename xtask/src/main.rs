@@ -18,15 +18,29 @@ struct FmuSpec {
 }
 
 fn fmus() -> Vec<FmuSpec> {
-    vec![FmuSpec { package: "fmu-plant", description: &hevsim_model_description::plant::DESCRIPTION }]
+    vec![
+        FmuSpec {
+            package: "fmu-plant",
+            description: &hevsim_model_description::plant::DESCRIPTION,
+        },
+        FmuSpec {
+            package: "fmu-controller",
+            description: &hevsim_model_description::controller::DESCRIPTION,
+        },
+    ]
 }
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_owned()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask lives in the workspace")
+        .to_owned()
 }
 
 fn target_dir() -> PathBuf {
-    std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| root().join("target"))
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join("target"))
 }
 
 fn main() -> ExitCode {
@@ -71,7 +85,9 @@ fn main() -> ExitCode {
 fn build_fmus(debug: bool) -> Result<Vec<PathBuf>, String> {
     let specs = fmus();
     for s in &specs {
-        s.description.validate().map_err(|e| format!("{}: variable table: {e}", s.description.model_identifier))?;
+        s.description
+            .validate()
+            .map_err(|e| format!("{}: variable table: {e}", s.description.model_identifier))?;
     }
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let mut cmd = Command::new(cargo);
@@ -111,7 +127,8 @@ fn package(md: &ModelDescription, so: &Path, fmu: &Path) -> Result<(), String> {
         .last_modified_time(zip::DateTime::default())
         .unix_permissions(0o644);
     let mut add = |name: &str, bytes: &[u8], mode: u32| -> Result<(), String> {
-        zip.start_file(name, opts.unix_permissions(mode)).map_err(|e| format!("{name}: {e}"))?;
+        zip.start_file(name, opts.unix_permissions(mode))
+            .map_err(|e| format!("{name}: {e}"))?;
         zip.write_all(bytes).map_err(|e| format!("{name}: {e}"))
     };
     add("modelDescription.xml", md.xml().as_bytes(), 0o644)?;
@@ -124,17 +141,23 @@ fn package(md: &ModelDescription, so: &Path, fmu: &Path) -> Result<(), String> {
         .collect();
     entries.sort();
     for p in entries {
-        let name = p.file_name().and_then(|n| n.to_str()).ok_or("non-UTF-8 map file name")?;
+        let name = p
+            .file_name()
+            .and_then(|n| n.to_str())
+            .ok_or("non-UTF-8 map file name")?;
         let bytes = std::fs::read(&p).map_err(|e| format!("{}: {e}", p.display()))?;
         add(&format!("resources/{name}"), &bytes, 0o644)?;
     }
-    zip.finish().map_err(|e| format!("{}: {e}", tmp.display()))?;
+    zip.finish()
+        .map_err(|e| format!("{}: {e}", tmp.display()))?;
     std::fs::rename(&tmp, fmu).map_err(|e| format!("{}: {e}", fmu.display()))
 }
 
 fn run(cmd: &mut Command) -> Result<(), String> {
     let shown = format!("{cmd:?}");
-    let status = cmd.status().map_err(|e| format!("cannot run {shown}: {e}"))?;
+    let status = cmd
+        .status()
+        .map_err(|e| format!("cannot run {shown}: {e}"))?;
     if status.success() {
         Ok(())
     } else {
@@ -145,7 +168,9 @@ fn run(cmd: &mut Command) -> Result<(), String> {
 /// The interpreter of the project's Python environment, created and brought up to date with
 /// tests/python/requirements.txt when needed (a stamp file records which requirements were installed).
 fn python_env() -> Result<PathBuf, String> {
-    let venv = std::env::var_os("HEVSIM_VENV").map(PathBuf::from).unwrap_or_else(|| root().join(".venv"));
+    let venv = std::env::var_os("HEVSIM_VENV")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join(".venv"));
     let py = venv.join("bin/python");
     let req = root().join("tests/python/requirements.txt");
     let wanted = std::fs::read_to_string(&req).map_err(|e| format!("{}: {e}", req.display()))?;
@@ -157,7 +182,16 @@ fn python_env() -> Result<PathBuf, String> {
         let base = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
         run(Command::new(base).args(["-m", "venv"]).arg(&venv))?;
     }
-    run(Command::new(&py).args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check", "-r"]).arg(&req))?;
+    run(Command::new(&py)
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+            "-r",
+        ])
+        .arg(&req))?;
     std::fs::write(&stamp, wanted).map_err(|e| format!("{}: {e}", stamp.display()))?;
     Ok(py)
 }

@@ -1,0 +1,459 @@
+//! The forward-looking plant: driver in the loop, fixed sub-steps inside each communication step.
+//!
+//! Per sub-step of length `dt` (explicit Euler, inputs held): the driver sees `v_ref(tau) - v` at the sub-step's
+//! start, the gear is selected for `v`, [`Powertrain::evaluate`] gives the component torques, powers and the fuel
+//! rate, and the vehicle integrates `m dv/dt = F_wheels - F_road(v) - F_friction` with those forces held. SOC
+//! integrates the held current. The [`EnergyLedger`] records the exact energy of each flow under these held
+//! torques and powers (mechanical work uses the distance actually travelled), so it closes to rounding: any
+//! inconsistency between the dynamics and the component models shows up as a residual.
+
+use crate::driver::{Driver, DriverState, Pedals};
+use crate::maps::Maps;
+use crate::params::{ParamError, PlantParams};
+use crate::powertrain::{OperatingPoint, Powertrain};
+use crate::vehicle::VehicleState;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::sync::Arc;
+
+/// Plant outputs (FMU variable names). `fuel_rate` and `battery_power` are means over the last communication
+/// step; everything else is instantaneous at the communication point (computed with the step's end-of-step
+/// reference and EM command, so `torque_demand` depends directly on `speed_ref` through the P term).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlantOutputs {
+    /// m/s.
+    pub vehicle_speed: f64,
+    /// N.m, driver demand at the transmission input (0 while braking).
+    pub torque_demand: f64,
+    pub soc: f64,
+    /// g/s, mean over the last step.
+    pub fuel_rate: f64,
+    /// W, battery terminal power, positive = discharge, mean over the last step.
+    pub battery_power: f64,
+    /// N.m.
+    pub engine_torque: f64,
+    /// rad/s (0 when the engine is off).
+    pub engine_speed: f64,
+    /// N.m, total EM torque at its shaft (supervisor + regenerative braking).
+    pub em_torque: f64,
+    /// rad/s.
+    pub em_speed: f64,
+    pub gear: i32,
+    /// g, cumulative.
+    pub fuel_mass: f64,
+    /// m, cumulative.
+    pub distance: f64,
+}
+
+/// Energy \[J\] of every flow since the start, for an energy-balance check:
+/// `fuel + battery_chemical = engine_loss + clutch_slip + transmission_loss + em_loss + em_gear_loss +
+/// battery_resistive + aero + rolling + grade + friction_brake + kinetic` (see [`EnergyLedger::residual`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EnergyLedger {
+    /// Fuel burnt times LHV.
+    pub fuel: f64,
+    /// Fuel energy not delivered at the engine shaft.
+    pub engine_loss: f64,
+    /// Slipping clutch below the idle speed of 1st gear.
+    pub clutch_slip: f64,
+    /// Gearbox + final drive (1 - eta_trans of the engine's power).
+    pub transmission_loss: f64,
+    /// Uoc * I integrated (positive = out of the cells).
+    pub battery_chemical: f64,
+    /// I² R integrated.
+    pub battery_resistive: f64,
+    /// EM + inverter (electrical minus shaft power).
+    pub em_loss: f64,
+    /// EM reduction gear (eta_EM_mech in the direction of power flow).
+    pub em_gear_loss: f64,
+    pub aero: f64,
+    pub rolling: f64,
+    /// Work against gravity (negative downhill).
+    pub grade: f64,
+    pub friction_brake: f64,
+    /// Kinetic energy now minus at the start.
+    pub kinetic: f64,
+}
+
+impl EnergyLedger {
+    /// Sources: fuel + chemical energy out of the battery.
+    pub fn sources(&self) -> f64 {
+        self.fuel + self.battery_chemical
+    }
+    /// Losses, road work and kinetic energy change.
+    pub fn sinks(&self) -> f64 {
+        self.engine_loss
+            + self.clutch_slip
+            + self.transmission_loss
+            + self.battery_resistive
+            + self.em_loss
+            + self.em_gear_loss
+            + self.aero
+            + self.rolling
+            + self.grade
+            + self.friction_brake
+            + self.kinetic
+    }
+    /// `sources - sinks` \[J\]; zero up to rounding.
+    pub fn residual(&self) -> f64 {
+        self.sources() - self.sinks()
+    }
+}
+
+/// Everything that determines the plant's future (for FMU get/set state and rollback).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlantState {
+    /// s, time of the last communication point.
+    pub time: f64,
+    pub vehicle: VehicleState,
+    pub soc: f64,
+    /// 1-based gear.
+    pub gear: u8,
+    pub driver: DriverState,
+    /// g, cumulative.
+    pub fuel_mass: f64,
+    pub ledger: EnergyLedger,
+    /// Outputs at the last communication point.
+    pub outputs: PlantOutputs,
+}
+
+const STATE_MAGIC: &[u8; 8] = b"HEVPST01";
+const STATE_VALUES: usize = 36;
+
+impl PlantState {
+    fn values(&self) -> [f64; STATE_VALUES] {
+        let (l, o) = (&self.ledger, &self.outputs);
+        [
+            self.time,
+            self.vehicle.speed,
+            self.vehicle.distance,
+            self.soc,
+            self.gear as f64,
+            self.driver.integral,
+            self.driver.prev_error.is_some() as u8 as f64,
+            self.driver.prev_error.unwrap_or(0.0),
+            self.fuel_mass,
+            l.fuel,
+            l.engine_loss,
+            l.clutch_slip,
+            l.transmission_loss,
+            l.battery_chemical,
+            l.battery_resistive,
+            l.em_loss,
+            l.em_gear_loss,
+            l.aero,
+            l.rolling,
+            l.grade,
+            l.friction_brake,
+            l.kinetic,
+            o.vehicle_speed,
+            o.torque_demand,
+            o.soc,
+            o.fuel_rate,
+            o.battery_power,
+            o.engine_torque,
+            o.engine_speed,
+            o.em_torque,
+            o.em_speed,
+            o.gear as f64,
+            o.fuel_mass,
+            o.distance,
+            0.0,
+            0.0,
+        ]
+    }
+
+    /// Compact, exact (bit-for-bit) encoding for FMU state serialization: an 8-byte tag then 36 little-endian f64.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut b = Vec::with_capacity(8 + 8 * STATE_VALUES);
+        b.extend_from_slice(STATE_MAGIC);
+        for v in self.values() {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
+        b
+    }
+
+    /// Inverse of [`PlantState::to_bytes`]; rejects data of another length or version.
+    pub fn from_bytes(b: &[u8]) -> Result<PlantState, StepError> {
+        if b.len() != 8 + 8 * STATE_VALUES || &b[..8] != STATE_MAGIC {
+            return Err(StepError(format!(
+                "not a HevPlant state ({} bytes, expected {} starting with {:?})",
+                b.len(),
+                8 + 8 * STATE_VALUES,
+                std::str::from_utf8(STATE_MAGIC).unwrap_or("")
+            )));
+        }
+        let mut v = [0.0; STATE_VALUES];
+        for (i, c) in b[8..].chunks_exact(8).enumerate() {
+            v[i] = f64::from_le_bytes(c.try_into().expect("8-byte chunk"));
+        }
+        let gear = |x: f64| -> Result<u8, StepError> {
+            if (1.0..=4.0).contains(&x) && x.fract() == 0.0 {
+                Ok(x as u8)
+            } else {
+                Err(StepError(format!("state holds an invalid gear {x}")))
+            }
+        };
+        Ok(PlantState {
+            time: v[0],
+            vehicle: VehicleState {
+                speed: v[1],
+                distance: v[2],
+            },
+            soc: v[3],
+            gear: gear(v[4])?,
+            driver: DriverState {
+                integral: v[5],
+                prev_error: (v[6] != 0.0).then_some(v[7]),
+            },
+            fuel_mass: v[8],
+            ledger: EnergyLedger {
+                fuel: v[9],
+                engine_loss: v[10],
+                clutch_slip: v[11],
+                transmission_loss: v[12],
+                battery_chemical: v[13],
+                battery_resistive: v[14],
+                em_loss: v[15],
+                em_gear_loss: v[16],
+                aero: v[17],
+                rolling: v[18],
+                grade: v[19],
+                friction_brake: v[20],
+                kinetic: v[21],
+            },
+            outputs: PlantOutputs {
+                vehicle_speed: v[22],
+                torque_demand: v[23],
+                soc: v[24],
+                fuel_rate: v[25],
+                battery_power: v[26],
+                engine_torque: v[27],
+                engine_speed: v[28],
+                em_torque: v[29],
+                em_speed: v[30],
+                gear: gear(v[31])? as i32,
+                fuel_mass: v[32],
+                distance: v[33],
+            },
+        })
+    }
+}
+
+/// A `step` call the plant refuses.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepError(pub String);
+
+impl fmt::Display for StepError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for StepError {}
+
+#[derive(Clone, Debug)]
+pub struct Plant {
+    pt: Powertrain,
+    driver: Driver,
+    state: PlantState,
+}
+
+impl Plant {
+    /// Validates the parameters and starts at rest, in 1st gear, at `soc_init`.
+    pub fn new(params: PlantParams, maps: Arc<Maps>) -> Result<Plant, ParamError> {
+        let pt = Powertrain::try_new(params, maps)?;
+        let driver = Driver::new(&pt.params);
+        let state = Plant::initial_state(&pt);
+        let mut plant = Plant { pt, driver, state };
+        plant.update_outputs(0.0, 0.0);
+        Ok(plant)
+    }
+
+    fn initial_state(pt: &Powertrain) -> PlantState {
+        PlantState {
+            time: 0.0,
+            vehicle: VehicleState::default(),
+            soc: pt.params.soc_init,
+            gear: 1,
+            driver: DriverState::default(),
+            fuel_mass: 0.0,
+            ledger: EnergyLedger::default(),
+            outputs: PlantOutputs {
+                soc: pt.params.soc_init,
+                gear: 1,
+                ..PlantOutputs::default()
+            },
+        }
+    }
+
+    /// Back to the initial state (same parameters).
+    pub fn reset(&mut self) {
+        self.state = Plant::initial_state(&self.pt);
+        self.update_outputs(0.0, 0.0);
+    }
+
+    pub fn params(&self) -> &PlantParams {
+        &self.pt.params
+    }
+    pub fn powertrain(&self) -> &Powertrain {
+        &self.pt
+    }
+    pub fn outputs(&self) -> PlantOutputs {
+        self.state.outputs
+    }
+    pub fn ledger(&self) -> &EnergyLedger {
+        &self.state.ledger
+    }
+    pub fn state(&self) -> PlantState {
+        self.state.clone()
+    }
+    pub fn set_state(&mut self, s: PlantState) {
+        self.state = s;
+    }
+
+    /// Recomputes the instantaneous outputs for the current state and the given inputs, without advancing time
+    /// (the mean outputs `fuel_rate` and `battery_power` are kept). For an FMU after inputs change at a
+    /// communication point (e.g. before the first step).
+    pub fn update_outputs(&mut self, speed_ref: f64, em_torque_cmd: f64) {
+        let s = &self.state;
+        let v = s.vehicle.speed;
+        let pedals = self.driver.peek(&s.driver, speed_ref.max(0.0), v);
+        let gear = self.pt.select_gear(v, s.gear);
+        let op = self.evaluate(v, gear, &pedals, em_torque_cmd, self.pt.params.substep);
+        let o = &mut self.state.outputs;
+        o.vehicle_speed = v;
+        o.torque_demand = self.driver.torque_demand(&pedals);
+        o.soc = self.state.soc;
+        o.engine_torque = op.engine_torque;
+        o.engine_speed = op.engine_speed;
+        o.em_torque = op.em_torque;
+        o.em_speed = op.em_speed;
+        o.gear = op.gear as i32;
+        o.fuel_mass = self.state.fuel_mass;
+        o.distance = self.state.vehicle.distance;
+    }
+
+    #[inline]
+    fn evaluate(&self, v: f64, gear: u8, pedals: &Pedals, em_cmd: f64, dt: f64) -> OperatingPoint {
+        self.pt.evaluate(
+            v,
+            gear,
+            self.driver.torque_demand(pedals),
+            em_cmd,
+            pedals.brake,
+            self.state.soc,
+            dt,
+        )
+    }
+
+    /// Integrates over `[t, t + h]`. Inside the step the reference is `speed_ref + speed_ref_der * (tau - t)`
+    /// (clamped at 0); `em_torque_cmd` [N.m, EM shaft] is held. Sub-steps are `params.substep` long, the last one
+    /// shortened when `h` is not a multiple (within 1e-9). `h = 0` only refreshes the outputs.
+    pub fn step(
+        &mut self,
+        t: f64,
+        h: f64,
+        speed_ref: f64,
+        speed_ref_der: f64,
+        em_torque_cmd: f64,
+    ) -> Result<(), StepError> {
+        if !(h.is_finite() && h >= 0.0) {
+            return Err(StepError(format!(
+                "communication step size {h} at t = {t} must be finite and >= 0"
+            )));
+        }
+        for (name, x) in [
+            ("t", t),
+            ("speed_ref", speed_ref),
+            ("speed_ref derivative", speed_ref_der),
+            ("em_torque_cmd", em_torque_cmd),
+        ] {
+            if !x.is_finite() {
+                return Err(StepError(format!("{name} = {x} at t = {t} is not finite")));
+            }
+        }
+        let sub = self.pt.params.substep;
+        let n = if h > 0.0 {
+            ((h / sub - 1e-9).ceil() as usize).max(1)
+        } else {
+            0
+        };
+        let (mut fuel, mut energy) = (0.0, 0.0);
+        for k in 0..n {
+            let tau = k as f64 * sub;
+            let dt = if k + 1 == n { h - tau } else { sub };
+            let r = (speed_ref + speed_ref_der * tau).max(0.0);
+            let (f, e) = self.substep(r, dt, em_torque_cmd);
+            fuel += f;
+            energy += e;
+        }
+        if h > 0.0 {
+            self.state.outputs.fuel_rate = fuel / h;
+            self.state.outputs.battery_power = energy / h;
+        }
+        self.state.time = t + h;
+        self.update_outputs(speed_ref + speed_ref_der * h, em_torque_cmd);
+        Ok(())
+    }
+
+    /// One sub-step; returns (fuel \[g\], battery terminal energy \[J\]).
+    #[inline]
+    fn substep(&mut self, speed_ref: f64, dt: f64, em_cmd: f64) -> (f64, f64) {
+        let v0 = self.state.vehicle.speed;
+        let pedals = self
+            .driver
+            .update(&mut self.state.driver, speed_ref, v0, dt);
+        let gear = self.pt.select_gear(v0, self.state.gear);
+        let op = self.evaluate(v0, gear, &pedals, em_cmd, dt);
+        let pt = &self.pt;
+        let load = pt.vehicle.road_load(v0);
+        let m = pt
+            .vehicle
+            .advance(v0, op.wheel_force, op.friction_brake_force, &load, dt);
+
+        // Energies of the sub-step under the held torques/powers; `d` is the exact distance travelled.
+        let d = m.distance;
+        let wheel_angle = d * pt.vehicle.inv_wheel_radius;
+        let angle_in = wheel_angle * pt.gearbox.ratio(gear);
+        let angle_em = wheel_angle * pt.em.reduction;
+        let fuel_g = op.fuel_rate_gps * dt;
+        let e_fuel = fuel_g * 1e-3 * pt.params.fuel_lhv;
+        let angle_eng = if op.engine_on {
+            angle_in.max(pt.engine.idle_speed * dt)
+        } else {
+            0.0
+        };
+        let w_eng = op.engine_torque * angle_eng;
+        let w_em = op.em_torque * angle_em;
+        let e_elec = op.battery_power_w * dt;
+        let i = op.battery_current;
+
+        let l = &mut self.state.ledger;
+        l.fuel += e_fuel;
+        l.engine_loss += e_fuel - w_eng;
+        l.clutch_slip += op.engine_torque * (angle_eng - angle_in);
+        l.transmission_loss += op.engine_torque * angle_in * (1.0 - pt.gearbox.efficiency);
+        l.battery_chemical += op.battery_ocv * i * dt;
+        l.battery_resistive += i * i * op.battery_resistance * dt;
+        l.em_loss += e_elec - w_em;
+        l.em_gear_loss += if op.em_torque >= 0.0 {
+            w_em * (1.0 - pt.em.mech_efficiency)
+        } else {
+            -w_em * (pt.em.mech_efficiency.recip() - 1.0)
+        };
+        l.aero += load.aero * d;
+        l.rolling += load.rolling * d;
+        l.grade += load.grade * d;
+        l.friction_brake += op.friction_brake_force * d;
+        l.kinetic += 0.5 * pt.vehicle.mass * (m.speed * m.speed - v0 * v0);
+
+        let s = &mut self.state;
+        s.gear = gear;
+        s.vehicle.speed = m.speed;
+        s.vehicle.distance += d;
+        s.soc += pt.battery.soc_rate(i) * dt;
+        s.fuel_mass += fuel_g;
+        (fuel_g, e_elec)
+    }
+}
