@@ -3,6 +3,8 @@
 //! - `cargo xtask fmus [--debug]`: builds the FMU cdylibs and writes target/fmu/<modelIdentifier>.fmu, each with
 //!   binaries/linux64/<modelIdentifier>.so, the modelDescription.xml generated from its variable table, and
 //!   resources/ (the component maps with their provenance).
+//! - `cargo xtask reproduce [ARGS]`: the main job: builds the FMUs and the master, then runs
+//!   `hevsim reproduce ARGS` (the paper's experiments; defaults inside the binary).
 //! - `cargo xtask test`: every test. Creates the Python environment the FMU tests need (.venv, from
 //!   tests/python/requirements.txt) if it is missing or stale, builds the FMUs, runs `cargo test --workspace
 //!   --release`, then the pytest harness in tests/python against target/fmu.
@@ -65,6 +67,13 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        Some("reproduce") => match reproduce(&args[1..]) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("xtask reproduce: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Some("venv") => match python_env() {
             Ok(py) => {
                 println!("{}", py.display());
@@ -76,7 +85,7 @@ fn main() -> ExitCode {
             }
         },
         _ => {
-            eprintln!("usage: cargo xtask fmus [--debug] | cargo xtask test [pytest args] | cargo xtask venv");
+            eprintln!("usage: cargo xtask fmus [--debug] | reproduce [hevsim reproduce args] | test [pytest args] | venv");
             ExitCode::FAILURE
         }
     }
@@ -202,7 +211,7 @@ fn run_tests(pytest_args: &[String]) -> Result<(), String> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     // HEVSIM_PYTHON: the interpreter whose libpython the master loads for pythonfmu FMUs, and that builds them.
     run(Command::new(&cargo)
-        .args(["test", "--workspace", "--release"])
+        .args(["test", "--workspace", "--release", "--no-fail-fast"])
         .env("HEVSIM_PYTHON", &py)
         .env("HEVSIM_FMU_DIR", target_dir().join("fmu"))
         .current_dir(root()))?;
@@ -212,5 +221,18 @@ fn run_tests(pytest_args: &[String]) -> Result<(), String> {
         .env("HEVSIM_FMU_DIR", target_dir().join("fmu"))
         .env("HEVSIM_PYTHON", &py)
         .env("HEVSIM_ROOT", root())
+        .current_dir(root()))
+}
+
+fn reproduce(args: &[String]) -> Result<(), String> {
+    build_fmus(false)?;
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    run(Command::new(&cargo)
+        .args(["build", "--release", "-p", "hevsim"])
+        .current_dir(root()))?;
+    run(Command::new(target_dir().join("release/hevsim"))
+        .arg("reproduce")
+        .args(args)
+        .env("HEVSIM_FMU_DIR", target_dir().join("fmu"))
         .current_dir(root()))
 }
