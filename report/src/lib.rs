@@ -2,6 +2,7 @@
 //! tables. Each function writes one figure; the data come in plain vectors so the report code stays free of plotting.
 
 pub mod figures;
+pub mod stats;
 pub mod table;
 
 pub use figures::{
