@@ -152,4 +152,10 @@ fn main() {
         "  Q-table file write (atomic, fsync), for information: median {:.2} ms",
         ns(percentile(&write_times, 0.5)) / 1e6
     );
+    let p99 = ns(percentile(&per_step, 0.99));
+    println!(
+        "  the paper's controller on vehicle hardware: 0.447 s per step; ours (p99 doStep): {:.0} ns, {:.1e} times faster",
+        p99,
+        0.447e9 / p99
+    );
 }

@@ -24,11 +24,16 @@
 //!   default action, the reward uses the settings' constants.
 //! - `strategy = Ecms`: ECMS on the fine grid every step; no learning, no file (`learning` and `qtable_path` are
 //!   ignored). Rewards and returns are still computed, so strategies can be compared on the same outputs.
+//! - `strategy = Aecms`: adaptive ECMS ([`crate::aecms`]) on the same fine grid, its equivalence factor
+//!   `s(t) = clamp(s0 + kp (soc_target - soc) + ki * integral, s_min, s_max)` from [`Settings::aecms`]; otherwise as
+//!   `Ecms` (no learning, no file; rewards with the fixed constants of the configuration, so that returns stay
+//!   comparable between strategies).
 
 use std::fmt;
 use std::path::PathBuf;
 use std::str::FromStr;
 
+use crate::aecms::{AdaptiveEcms, AecmsParams};
 use crate::config::{QConfig, StateSpace};
 use crate::ecms::{fine_grid, Ecms, PowertrainModel};
 use crate::error::ControlError;
@@ -44,6 +49,8 @@ pub enum Strategy {
     QLearning,
     /// The ECMS baseline on the fine grid.
     Ecms,
+    /// Adaptive ECMS (SOC feedback on the equivalence factor) on the fine grid.
+    Aecms,
 }
 
 impl Strategy {
@@ -51,7 +58,13 @@ impl Strategy {
         match self {
             Strategy::QLearning => "qlearning",
             Strategy::Ecms => "ecms",
+            Strategy::Aecms => "aecms",
         }
+    }
+
+    /// Whether the strategy needs a powertrain model ([`Settings::model`]) in every run.
+    pub fn needs_model(self) -> bool {
+        matches!(self, Strategy::Ecms | Strategy::Aecms)
     }
 }
 
@@ -67,10 +80,11 @@ impl FromStr for Strategy {
         match s {
             "qlearning" => Ok(Strategy::QLearning),
             "ecms" => Ok(Strategy::Ecms),
+            "aecms" => Ok(Strategy::Aecms),
             _ => Err(ControlError::setting(
                 "strategy",
                 s,
-                "expected \"qlearning\" or \"ecms\"",
+                "expected \"qlearning\", \"ecms\" or \"aecms\"",
             )),
         }
     }
@@ -129,10 +143,16 @@ pub struct Settings {
     pub qtable_path: Option<PathBuf>,
     /// Step of the ECMS baseline's fine grid \[N.m\] (over the action span, anchored at 0 N.m).
     pub ecms_grid_step_nm: f64,
+    /// `strategy = Ecms`: also evaluate the model's electric torque (engine off; see [`crate::ecms`]). Default
+    /// true: a 1 N.m grid almost never holds the torque that meets the demand with the engine off, so without it
+    /// the ECMS baseline could never stop the engine while the car moves and would not be the minimum it claims. Adaptive ECMS has its own switch, [`AecmsParams::electric_candidate`].
+    pub ecms_electric_candidate: bool,
     /// Transitions preallocated for one episode (recording beyond it still works but allocates).
     pub episode_capacity: usize,
-    /// Powertrain model for ECMS; required by `strategy = Ecms` and by training with `warm_start = Ecms`.
+    /// Powertrain model for ECMS; required by `strategy = Ecms` / `Aecms` and by training with `warm_start = Ecms`.
     pub model: Option<Box<dyn PowertrainModel + Send>>,
+    /// Adaptive-ECMS law (used by `strategy = Aecms` only).
+    pub aecms: AecmsParams,
 }
 
 impl Default for Settings {
@@ -145,8 +165,10 @@ impl Default for Settings {
             seed: 0,
             qtable_path: None,
             ecms_grid_step_nm: 1.0,
+            ecms_electric_candidate: true,
             episode_capacity: Episode::DEFAULT_CAPACITY,
             model: None,
+            aecms: AecmsParams::default(),
         }
     }
 }
@@ -161,8 +183,10 @@ impl fmt::Debug for Settings {
             .field("seed", &self.seed)
             .field("qtable_path", &self.qtable_path)
             .field("ecms_grid_step_nm", &self.ecms_grid_step_nm)
+            .field("ecms_electric_candidate", &self.ecms_electric_candidate)
             .field("episode_capacity", &self.episode_capacity)
             .field("model", &self.model.as_ref().map(|_| "<PowertrainModel>"))
+            .field("aecms", &self.aecms)
             .finish()
     }
 }
@@ -196,6 +220,8 @@ pub enum RunKind {
     Evaluation,
     /// `strategy = Ecms`: the ECMS baseline on the fine grid.
     Ecms,
+    /// `strategy = Aecms`: adaptive ECMS on the fine grid.
+    Aecms,
 }
 
 impl RunKind {
@@ -206,11 +232,12 @@ impl RunKind {
             RunKind::EcmsWarmStart => "ecms_warm_start",
             RunKind::Evaluation => "evaluation",
             RunKind::Ecms => "ecms",
+            RunKind::Aecms => "aecms",
         }
     }
 
     /// Integer code of the FMU's `run_kind` output: 0 exploration, 1 greedy, 2 ECMS warm start, 3 evaluation
-    /// (learning off), 4 ECMS baseline.
+    /// (learning off), 4 ECMS baseline, 5 adaptive ECMS.
     pub fn code(self) -> i32 {
         match self {
             RunKind::Exploration => 0,
@@ -218,6 +245,7 @@ impl RunKind {
             RunKind::EcmsWarmStart => 2,
             RunKind::Evaluation => 3,
             RunKind::Ecms => 4,
+            RunKind::Aecms => 5,
         }
     }
 
@@ -294,6 +322,8 @@ enum Active {
     EcmsActions { plan: RunPlan },
     /// ECMS strategy on the fine grid.
     EcmsFine,
+    /// Adaptive ECMS on the fine grid.
+    Aecms,
 }
 
 /// The supervisory controller. Single-threaded per instance; `Send` so an FMU instance can move between threads.
@@ -309,6 +339,7 @@ pub struct Controller {
     learning: LearningState,
     ecms_actions: Ecms,
     ecms_fine: Ecms,
+    aecms: AdaptiveEcms,
     episode: Episode,
     rng: SplitMix64,
     active: Option<Active>,
@@ -331,6 +362,17 @@ impl fmt::Debug for Controller {
             .field("status", &self.status())
             .finish()
     }
+}
+
+/// Index of the grid torque nearest `t` (the fine-grid strategies record no transitions; the index is informative).
+fn nearest_index(torques: &[f64], t: f64) -> usize {
+    let mut best = 0;
+    for (i, &x) in torques.iter().enumerate() {
+        if (x - t).abs() < (torques[best] - t).abs() {
+            best = i;
+        }
+    }
+    best
 }
 
 fn check_obs(o: &Observation) -> Result<(), ControlError> {
@@ -360,10 +402,13 @@ impl Controller {
             seed,
             qtable_path,
             ecms_grid_step_nm,
+            ecms_electric_candidate,
             episode_capacity,
             model,
+            aecms,
         } = settings;
         config.validate()?;
+        aecms.validate()?;
         if config.n_states() > u32::MAX as usize || config.n_actions() > u32::MAX as usize {
             return Err(ControlError::setting(
                 "config",
@@ -412,10 +457,10 @@ impl Controller {
             }
         }
         if model.is_none() {
-            if strategy == Strategy::Ecms {
+            if strategy.needs_model() {
                 return Err(ControlError::setting(
                     "strategy",
-                    "ecms",
+                    strategy.as_str(),
                     "needs a powertrain model (Settings::model) for ECMS",
                 ));
             }
@@ -437,7 +482,12 @@ impl Controller {
             warm_start,
             learning_mode: learning,
             ecms_actions: Ecms::new(config.actions_nm.clone(), config.reward.clone()),
-            ecms_fine: Ecms::new(grid, config.reward.clone()),
+            aecms: AdaptiveEcms::new(grid.clone(), config.reward.clone(), aecms),
+            ecms_fine: {
+                let mut e = Ecms::new(grid, config.reward.clone());
+                e.set_electric_candidate(ecms_electric_candidate);
+                e
+            },
             config,
             seed,
             qtable_path,
@@ -467,6 +517,12 @@ impl Controller {
                     self.ecms_fine.reset(&**m);
                 }
                 (Active::EcmsFine, RunKind::Ecms)
+            }
+            Strategy::Aecms => {
+                if let Some(m) = &self.model {
+                    self.aecms.reset(&**m);
+                }
+                (Active::Aecms, RunKind::Aecms)
             }
             Strategy::QLearning => {
                 let train = self.learning_mode == LearningMode::Train;
@@ -568,7 +624,10 @@ impl Controller {
         };
         check_obs(obs)?;
         let s = self.space.state(obs.vehicle_speed, obs.torque_demand);
-        let record = !matches!(active, Active::EcmsFine | Active::Q { plan: None, .. });
+        let record = !matches!(
+            active,
+            Active::EcmsFine | Active::Aecms | Active::Q { plan: None, .. }
+        );
         self.close_transition(obs, s as u32, record);
         let (a, torque) = match active {
             Active::Q { epsilon, .. } => {
@@ -594,10 +653,25 @@ impl Controller {
             },
             Active::EcmsFine => match &self.model {
                 Some(m) => {
-                    let a =
-                        self.ecms_fine
-                            .choose(&**m, obs.vehicle_speed, obs.torque_demand, obs.soc);
-                    (a, self.ecms_fine.torques()[a])
+                    let t = self.ecms_fine.choose_torque(
+                        &**m,
+                        obs.vehicle_speed,
+                        obs.torque_demand,
+                        obs.soc,
+                    );
+                    (nearest_index(self.ecms_fine.torques(), t), t)
+                }
+                None => (0, 0.0),
+            },
+            Active::Aecms => match &self.model {
+                Some(m) => {
+                    let t = self.aecms.choose_torque(
+                        &**m,
+                        obs.vehicle_speed,
+                        obs.torque_demand,
+                        obs.soc,
+                    );
+                    (nearest_index(self.aecms.torques(), t), t)
                 }
                 None => (0, 0.0),
             },
@@ -629,7 +703,7 @@ impl Controller {
         let plan = match active {
             Active::Q { plan, .. } => plan,
             Active::EcmsActions { plan } => Some(plan),
-            Active::EcmsFine => None,
+            Active::EcmsFine | Active::Aecms => None,
         };
         self.close_transition(final_obs, s as u32, plan.is_some());
         self.active = None;
@@ -745,6 +819,17 @@ impl Controller {
     /// The last EM torque command \[N.m\].
     pub fn em_torque_cmd(&self) -> f64 {
         self.em_torque_cmd
+    }
+
+    /// Adaptive ECMS: the equivalence factor s(t) of the last step (`s0` before the first); `None` for the other
+    /// strategies.
+    pub fn equivalence_factor(&self) -> Option<f64> {
+        (self.strategy == Strategy::Aecms).then(|| self.aecms.factor())
+    }
+
+    /// The adaptive-ECMS constants.
+    pub fn aecms_params(&self) -> &AecmsParams {
+        self.aecms.params()
     }
 
     /// The learning state (Q table, R_tot, counters) as of the last `begin_episode` / `finish_episode`.

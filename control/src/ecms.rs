@@ -15,6 +15,15 @@
 //! 4. Exact ties: the lowest |EM torque|; if still tied (-x and +x), the lower (negative, charging) torque.
 //! 5. If no candidate is feasible, the candidate of lowest |EM torque| (0 N.m on the fine grid): the plant's own
 //!    limits then decide.
+//!
+//! # Electric candidate (optional)
+//!
+//! On a fixed grid the EM torque that covers the whole demand (engine off) is almost never a candidate, and a
+//! torque above it does not "meet" the demand (it overshoots), so rule 2 keeps the engine running at a fraction of
+//! a N.m, with its idle-level fuel rate, on every traction step: measured on the quasi-static model of the shipped
+//! vehicle (hevsim-optimal), the engine then runs on 100 % of the traction steps of UDDS. With
+//! [`Ecms::set_electric_candidate`], the model's [`PowertrainModel::electric_torque`] (when it has one) is evaluated as
+//! one more candidate, under the same rules. Only [`Ecms::choose_torque`] can return it (it has no index).
 
 use crate::reward::RewardParams;
 
@@ -51,6 +60,12 @@ pub trait PowertrainModel {
         em_torque_nm: f64,
         soc: f64,
     ) -> Candidate;
+
+    /// The EM torque at which the EM alone meets a positive `torque_demand_nm` (engine off), if the model knows it.
+    /// Default: `None` (no electric candidate).
+    fn electric_torque(&self, _speed_mps: f64, _gear: u8, _torque_demand_nm: f64) -> Option<f64> {
+        None
+    }
 }
 
 impl<T: PowertrainModel + ?Sized> PowertrainModel for Box<T> {
@@ -69,6 +84,9 @@ impl<T: PowertrainModel + ?Sized> PowertrainModel for Box<T> {
         soc: f64,
     ) -> Candidate {
         (**self).evaluate(speed_mps, gear, torque_demand_nm, em_torque_nm, soc)
+    }
+    fn electric_torque(&self, speed_mps: f64, gear: u8, torque_demand_nm: f64) -> Option<f64> {
+        (**self).electric_torque(speed_mps, gear, torque_demand_nm)
     }
 }
 
@@ -90,6 +108,7 @@ pub struct Ecms {
     params: RewardParams,
     gear: u8,
     fallback: usize,
+    electric: bool,
 }
 
 impl Ecms {
@@ -101,6 +120,7 @@ impl Ecms {
             params,
             gear: 1,
             fallback,
+            electric: false,
         }
     }
 
@@ -114,13 +134,34 @@ impl Ecms {
         self.gear
     }
 
+    /// The equivalence constants in use.
+    pub fn params(&self) -> &RewardParams {
+        &self.params
+    }
+
+    /// Also evaluate the model's electric torque in [`Ecms::choose_torque`] (see the module documentation).
+    pub fn set_electric_candidate(&mut self, on: bool) {
+        self.electric = on;
+    }
+
+    /// Whether the electric candidate is evaluated.
+    pub fn electric_candidate(&self) -> bool {
+        self.electric
+    }
+
+    /// Replaces the equivalence factors S_dis and S_chg (adaptive ECMS sets both to s(t) at every step).
+    pub fn set_factors(&mut self, s_dis: f64, s_chg: f64) {
+        self.params.s_dis = s_dis;
+        self.params.s_chg = s_chg;
+    }
+
     /// Start of an episode: back to the model's initial gear.
     pub fn reset(&mut self, model: &dyn PowertrainModel) {
         self.gear = model.initial_gear();
     }
 
-    /// Index in [`Ecms::torques`] of the chosen EM torque (see the module's selection rule). Advances the gear
-    /// estimate first.
+    /// Index in [`Ecms::torques`] of the chosen EM torque (see the module's selection rule; the electric candidate
+    /// is not considered here). Advances the gear estimate first.
     pub fn choose(
         &mut self,
         model: &dyn PowertrainModel,
@@ -129,40 +170,56 @@ impl Ecms {
         soc: f64,
     ) -> usize {
         self.gear = model.select_gear(speed_mps, self.gear);
+        self.best_on_grid(model, speed_mps, torque_demand_nm, soc)
+            .map_or(self.fallback, |b| b.0)
+    }
+
+    /// (index, meets demand, cost) of the best grid candidate, in the current gear.
+    fn best_on_grid(
+        &self,
+        model: &dyn PowertrainModel,
+        speed_mps: f64,
+        torque_demand_nm: f64,
+        soc: f64,
+    ) -> Option<(usize, bool, f64)> {
         // (meets demand, cost, |T|, T) compared lexicographically
         let mut best: Option<(usize, bool, f64)> = None;
         for (i, &t) in self.torques.iter().enumerate() {
-            let c = model.evaluate(speed_mps, self.gear, torque_demand_nm, t, soc);
-            if !c.feasible {
+            let Some((met, cost)) = self.score(model, speed_mps, torque_demand_nm, t, soc) else {
                 continue;
-            }
-            let cost = self
-                .params
-                .equivalent_fuel_rate_kgps(c.fuel_rate_gps, c.battery_power_w);
-            if !cost.is_finite() {
-                continue;
-            }
+            };
             let better = match best {
                 None => true,
-                Some((b, b_met, b_cost)) => {
-                    if c.demand_met != b_met {
-                        c.demand_met
-                    } else if cost != b_cost {
-                        cost < b_cost
-                    } else {
-                        let (ta, tb) = (t.abs(), self.torques[b].abs());
-                        ta < tb || (ta == tb && t < self.torques[b])
-                    }
-                }
+                Some((b, b_met, b_cost)) => beats((met, cost, t), (b_met, b_cost, self.torques[b])),
             };
             if better {
-                best = Some((i, c.demand_met, cost));
+                best = Some((i, met, cost));
             }
         }
-        best.map_or(self.fallback, |b| b.0)
+        best
     }
 
-    /// The chosen EM torque \[N.m\] itself.
+    /// (meets demand, equivalent fuel rate) of a feasible candidate with a finite cost.
+    #[inline]
+    fn score(
+        &self,
+        model: &dyn PowertrainModel,
+        speed_mps: f64,
+        torque_demand_nm: f64,
+        t: f64,
+        soc: f64,
+    ) -> Option<(bool, f64)> {
+        let c = model.evaluate(speed_mps, self.gear, torque_demand_nm, t, soc);
+        if !c.feasible {
+            return None;
+        }
+        let cost = self
+            .params
+            .equivalent_fuel_rate_kgps(c.fuel_rate_gps, c.battery_power_w);
+        cost.is_finite().then_some((c.demand_met, cost))
+    }
+
+    /// The chosen EM torque \[N.m\] itself (the electric candidate included when enabled).
     pub fn choose_torque(
         &mut self,
         model: &dyn PowertrainModel,
@@ -170,8 +227,44 @@ impl Ecms {
         torque_demand_nm: f64,
         soc: f64,
     ) -> f64 {
-        let i = self.choose(model, speed_mps, torque_demand_nm, soc);
-        self.torques.get(i).copied().unwrap_or(0.0)
+        self.gear = model.select_gear(speed_mps, self.gear);
+        let grid = self.best_on_grid(model, speed_mps, torque_demand_nm, soc);
+        let grid_torque = |g: Option<(usize, bool, f64)>| {
+            self.torques
+                .get(g.map_or(self.fallback, |b| b.0))
+                .copied()
+                .unwrap_or(0.0)
+        };
+        if self.electric && torque_demand_nm > 0.0 {
+            if let Some(te) = model.electric_torque(speed_mps, self.gear, torque_demand_nm) {
+                if let Some((met, cost)) = self.score(model, speed_mps, torque_demand_nm, te, soc) {
+                    let wins = match grid {
+                        None => true,
+                        Some((b, b_met, b_cost)) => {
+                            beats((met, cost, te), (b_met, b_cost, self.torques[b]))
+                        }
+                    };
+                    if wins {
+                        return te;
+                    }
+                }
+            }
+        }
+        grid_torque(grid)
+    }
+}
+
+/// Candidate a = (meets demand, cost, torque) beats b: meeting the demand first, then the cost, then the lower
+/// |T|, then the lower (charging) T.
+#[inline]
+fn beats(a: (bool, f64, f64), b: (bool, f64, f64)) -> bool {
+    if a.0 != b.0 {
+        a.0
+    } else if a.1 != b.1 {
+        a.1 < b.1
+    } else {
+        let (ta, tb) = (a.2.abs(), b.2.abs());
+        ta < tb || (ta == tb && a.2 < b.2)
     }
 }
 
@@ -307,6 +400,44 @@ mod tests {
         );
         let mut e = Ecms::new(fine_grid(-100.0, 250.0, 1.0), RewardParams::default());
         assert_eq!(e.choose_torque(&Flat, 1.0, 10.0, 0.5), 0.0);
+    }
+
+    #[test]
+    fn electric_candidate_switches_the_engine_off() {
+        // Toy with an electric torque: demand 60.4 N.m; on the 1 N.m grid T = 60 leaves 0.4 N.m to the engine
+        // (0.5 + 0.004 g/s), T = 61 overshoots (demand not met). The electric candidate 60.4 (engine off):
+        // 3/0.95 * 6040/42.6e6 = 4.4774e-4 kg/s against T = 60: 5.04e-4 + 4.4477e-4 = 9.4877e-4 -> 60.4.
+        struct Ev(Toy);
+        impl PowertrainModel for Ev {
+            fn select_gear(&self, v: f64, g: u8) -> u8 {
+                self.0.select_gear(v, g)
+            }
+            fn evaluate(&self, v: f64, g: u8, d: f64, em: f64, soc: f64) -> Candidate {
+                let mut c = self.0.evaluate(v, g, d, em, soc);
+                c.demand_met = d - em >= -1e-9 && d - em <= 100.0;
+                c
+            }
+            fn electric_torque(&self, _: f64, _: u8, d: f64) -> Option<f64> {
+                Some(d)
+            }
+        }
+        let m = Ev(toy());
+        let mut e = Ecms::new(fine_grid(-100.0, 250.0, 1.0), RewardParams::default());
+        assert_eq!(e.choose_torque(&m, 10.0, 60.4, 0.6), 60.0, "off by default");
+        e.set_electric_candidate(true);
+        assert_eq!(e.choose_torque(&m, 10.0, 60.4, 0.6), 60.4);
+        assert_eq!(
+            e.choose(&m, 10.0, 60.4, 0.6),
+            160,
+            "choose() stays on the grid"
+        );
+        // Expensive discharge and no charging credit (S_dis = 20, S_chg = 0): the electric candidate costs
+        // 20/0.95 * 6040/42.6e6 = 2.985e-3 kg/s, the engine alone 1.104e-3 (T = 1: 1.094e-3 + 4.94e-5) -> T = 0.
+        e.set_factors(20.0, 0.0);
+        assert_eq!(e.choose_torque(&m, 10.0, 60.4, 0.6), 0.0);
+        // No model support: unchanged.
+        e.set_factors(3.0, 3.0);
+        assert_eq!(e.choose_torque(&toy(), 10.0, 60.4, 0.6), 61.0);
     }
 
     #[test]

@@ -6,11 +6,13 @@
 //! - [`qtable`]: Q values, greedy / epsilon-greedy selection with its tie-break, the Q update, the heuristic table.
 //! - [`reward`]: equivalent fuel rate and reward (eqs. 26-28).
 //! - [`ecms`]: ECMS over a candidate set through the [`PowertrainModel`] trait.
+//! - [`aecms`]: adaptive ECMS (equivalence factor with SOC feedback) over the same chooser.
 //! - [`learning`]: the Table 2 protocol as a state machine over runs.
 //! - [`controller`]: the runtime object ([`Controller`]) with its step semantics.
 //! - [`persist`]: the Q-table file format, atomic writes, checked loads.
 //! - [`rng`]: the deterministic random generator.
 
+pub mod aecms;
 pub mod config;
 pub mod controller;
 pub mod ecms;
@@ -22,6 +24,7 @@ pub mod qtable;
 pub mod reward;
 pub mod rng;
 
+pub use aecms::{AdaptiveEcms, AecmsParams};
 pub use config::{QConfig, StateSpace, MPH_TO_MPS};
 pub use controller::{
     Controller, EpisodeSummary, LearningMode, Observation, RunKind, Settings, Status, Strategy,

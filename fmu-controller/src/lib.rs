@@ -7,7 +7,8 @@
 #![allow(non_snake_case)] // the library is named after the modelIdentifier, as FMI requires
 
 use hevsim_control::{
-    Controller, EpisodeSummary, LearningMode, Observation, QConfig, Settings, Strategy, WarmStart,
+    AecmsParams, Controller, EpisodeSummary, LearningMode, Observation, QConfig, Settings,
+    Strategy, WarmStart,
 };
 use hevsim_fmi2::{
     export_fmu, Causality, InstantiateContext, Logger, Model, ModelDescription, Start, StepError,
@@ -32,6 +33,8 @@ struct Parameters {
     seed: i32,
     qtable_path: String,
     maps_dir: String,
+    ecms_electric_candidate: bool,
+    aecms_electric_candidate: bool,
     reals: Reals,
 }
 
@@ -39,6 +42,7 @@ struct Parameters {
 #[derive(Clone, Copy, Default)]
 struct Reals {
     obs: Observation,
+    aecms: AecmsReals,
     epsilon: f64,
     alpha: f64,
     gamma: f64,
@@ -46,6 +50,16 @@ struct Reals {
     s_chg: f64,
     eta_dis: f64,
     eta_chg: f64,
+}
+
+#[derive(Clone, Copy, Default)]
+struct AecmsReals {
+    soc_target: f64,
+    kp: f64,
+    ki: f64,
+    s0: f64,
+    s_min: f64,
+    s_max: f64,
 }
 
 /// The field behind a Real value reference: the one binding used to both set and get.
@@ -64,6 +78,12 @@ fn real_field(x: &mut Reals, r: u32) -> Option<&mut f64> {
         vr::S_CHG => &mut x.s_chg,
         vr::ETA_DIS => &mut x.eta_dis,
         vr::ETA_CHG => &mut x.eta_chg,
+        vr::AECMS_SOC_TARGET => &mut x.aecms.soc_target,
+        vr::AECMS_KP => &mut x.aecms.kp,
+        vr::AECMS_KI => &mut x.aecms.ki,
+        vr::AECMS_S0 => &mut x.aecms.s0,
+        vr::AECMS_S_MIN => &mut x.aecms.s_min,
+        vr::AECMS_S_MAX => &mut x.aecms.s_max,
         _ => return None,
     })
 }
@@ -80,21 +100,9 @@ impl ControllerFmu {
     fn settings(&self) -> Result<Settings, String> {
         let p = &self.p;
         let x = &p.reals;
-        let strategy = match p.strategy.as_str() {
-            "qlearning" => Strategy::QLearning,
-            "ecms" => Strategy::Ecms,
-            s => {
-                return Err(format!(
-                    "strategy: {s:?} is not one of \"qlearning\", \"ecms\""
-                ))
-            }
-        };
+        let strategy: Strategy = p.strategy.parse().map_err(|e| format!("{e}"))?;
         let warm_start: WarmStart = p.warm_start.parse().map_err(|e| format!("{e}"))?;
-        let learning = match p.learning.as_str() {
-            "train" => LearningMode::Train,
-            "off" => LearningMode::Off,
-            s => return Err(format!("learning: {s:?} is not one of \"train\", \"off\"")),
-        };
+        let learning: LearningMode = p.learning.parse().map_err(|e| format!("{e}"))?;
         let mut config = QConfig::named(&p.learning_config).map_err(|e| format!("{e}"))?;
         config.epsilon = x.epsilon;
         config.alpha = x.alpha;
@@ -104,7 +112,7 @@ impl ControllerFmu {
         config.reward.eta_dis = x.eta_dis;
         config.reward.eta_chg = x.eta_chg;
         config.reward.q_lhv_j_per_kg = self.powertrain.fuel_lhv;
-        let needs_model = strategy == Strategy::Ecms || warm_start == WarmStart::Ecms;
+        let needs_model = strategy.needs_model() || warm_start == WarmStart::Ecms;
         let model: Option<Box<dyn hevsim_control::PowertrainModel + Send>> = if needs_model {
             let dir = if p.maps_dir.is_empty() {
                 self.resources.clone().ok_or(
@@ -130,6 +138,16 @@ impl ControllerFmu {
             seed: p.seed as u64,
             qtable_path: (!p.qtable_path.is_empty()).then(|| PathBuf::from(&p.qtable_path)),
             model,
+            ecms_electric_candidate: p.ecms_electric_candidate,
+            aecms: AecmsParams {
+                soc_target: x.aecms.soc_target,
+                kp: x.aecms.kp,
+                ki: x.aecms.ki,
+                s0: x.aecms.s0,
+                s_min: x.aecms.s_min,
+                s_max: x.aecms.s_max,
+                electric_candidate: p.aecms_electric_candidate,
+            },
             ..Settings::default()
         })
     }
@@ -227,8 +245,19 @@ impl Model for ControllerFmu {
             vr::NEXT_RUN_GREEDY => {
                 st.is_some_and(|s| s.next_run == hevsim_control::NextRun::Greedy)
             }
+            vr::ECMS_ELECTRIC_CANDIDATE => self.p.ecms_electric_candidate,
+            vr::AECMS_ELECTRIC_CANDIDATE => self.p.aecms_electric_candidate,
             _ => false,
         }
+    }
+
+    fn set_boolean(&mut self, r: u32, v: bool) -> Result<(), String> {
+        match r {
+            vr::ECMS_ELECTRIC_CANDIDATE => self.p.ecms_electric_candidate = v,
+            vr::AECMS_ELECTRIC_CANDIDATE => self.p.aecms_electric_candidate = v,
+            _ => return Err(format!("Boolean value reference {r} is not settable")),
+        }
+        Ok(())
     }
 
     fn get_string(&self, r: u32) -> String {
@@ -318,6 +347,7 @@ fn apply_start(m: &mut ControllerFmu, v: &Var) -> Result<(), String> {
         Start::Real(x) => m.set_real(v.vr, x),
         Start::Integer(x) => m.set_integer(v.vr, x),
         Start::String(s) => m.set_string(v.vr, s),
+        Start::Boolean(b) => m.set_boolean(v.vr, b),
         _ => Err(format!("internal: {} has no start value", v.name)),
     }
 }

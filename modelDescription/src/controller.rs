@@ -23,7 +23,7 @@ variables! {
         ITERATION = 14 => Var::integer("iteration").output().desc("Learning iterations completed (in the Q-table file)"),
         UPDATES = 15 => Var::integer("updates").output().desc("Exploration runs accepted by the experience evaluation"),
         RUN_KIND = 16 => Var::integer("run_kind").output()
-            .desc("What this run is: 0 exploration, 1 greedy (sets R_tot), 2 ECMS warm start, 3 evaluation (learning off), 4 ECMS baseline"),
+            .desc("What this run is: 0 exploration, 1 greedy (sets R_tot), 2 ECMS warm start, 3 evaluation (learning off), 4 ECMS baseline, 5 adaptive ECMS"),
         IMPROVING = 17 => Var::boolean("improving").output()
             .desc("episode_return > r_tot: at the end of an exploration run, whether it will update Q"),
         Q_UPDATED = 18 => Var::boolean("q_updated").output()
@@ -31,7 +31,7 @@ variables! {
         NEXT_RUN_GREEDY = 19 => Var::boolean("next_run_greedy").output()
             .desc("After fmi2Terminate: the next run is the greedy run of this iteration"),
         STRATEGY = 300 => Var::string("strategy").parameter().start_string("qlearning")
-            .desc("qlearning or ecms (ECMS baseline on a 1 N.m grid)"),
+            .desc("qlearning, ecms (ECMS baseline on a 1 N.m grid) or aecms (adaptive ECMS, SOC feedback)"),
         WARM_START = 301 => Var::string("warm_start").parameter().start_string("cold")
             .desc("Q-learning initialisation: cold, ecms or heuristic"),
         LEARNING = 302 => Var::string("learning").parameter().start_string("train")
@@ -50,6 +50,22 @@ variables! {
         ETA_CHG = 312 => Var::real("eta_chg").parameter().start_real(0.95).range(0.01, 1.0).desc("Charge efficiency (eq. 26)"),
         MAPS_DIR = 313 => Var::string("maps_dir").parameter().start_string("")
             .desc("Folder with the component maps ECMS uses; empty = the FMU's own resources"),
+        ECMS_ELECTRIC_CANDIDATE = 314 => Var::boolean("ecms_electric_candidate").parameter().start_boolean(true)
+            .desc("ECMS baseline also considers the EM torque that meets the demand with the engine off"),
+        AECMS_SOC_TARGET = 315 => Var::real("aecms_soc_target").parameter().start_real(0.6).range(0.0, 1.0)
+            .desc("Adaptive ECMS: SOC the equivalence factor steers to"),
+        AECMS_KP = 316 => Var::real("aecms_kp").parameter().start_real(20.0).min(0.0)
+            .desc("Adaptive ECMS: s = s0 + kp (soc_target - soc) + ki * integral, per unit SOC"),
+        AECMS_KI = 317 => Var::real("aecms_ki").parameter().unit("1/s").start_real(0.0).min(0.0)
+            .desc("Adaptive ECMS: integral gain per unit SOC and second"),
+        AECMS_S0 = 318 => Var::real("aecms_s0").parameter().start_real(3.2).min(0.0)
+            .desc("Adaptive ECMS: equivalence factor at the target SOC"),
+        AECMS_S_MIN = 319 => Var::real("aecms_s_min").parameter().start_real(1.0).min(0.0)
+            .desc("Adaptive ECMS: lower bound of the factor"),
+        AECMS_S_MAX = 320 => Var::real("aecms_s_max").parameter().start_real(6.0).min(0.0)
+            .desc("Adaptive ECMS: upper bound of the factor"),
+        AECMS_ELECTRIC_CANDIDATE = 321 => Var::boolean("aecms_electric_candidate").parameter().start_boolean(true)
+            .desc("Adaptive ECMS also considers the engine-off EM torque"),
     }
 }
 

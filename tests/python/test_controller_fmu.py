@@ -178,3 +178,12 @@ def test_unwritable_path_and_bad_strategy_are_errors(controller_fmu, tmp_path):
         d.slave.exitInitializationMode()
     assert "strategy" in d.log.text() and "fuzzy" in d.log.text()
     d.slave.freeInstance()
+
+
+def test_adaptive_ecms_sustains_charge(pair, udds):
+    plant, controller = pair
+    r = fmpy_loop.run_episode(plant, controller, *udds, {"strategy": "aecms"})
+    assert r["run_kind"] == 5
+    assert abs(r["soc_final"] - 0.6) < 0.02, r["soc_final"]
+    fixed = fmpy_loop.run_episode(plant, controller, *udds, {"strategy": "ecms", "ecms_electric_candidate": False})
+    assert abs(r["soc_final"] - 0.6) < abs(fixed["soc_final"] - 0.6)

@@ -1,0 +1,182 @@
+//! DP, adaptive ECMS, ECMS and the rule-based split on UDDS, HWFET and WLTC Class 3b (quasi-static model), then
+//! ECMS, ECMS with the electric candidate, adaptive ECMS and the DP schedule in the forward plant (the powertrain
+//! crate's `Plant`, driver in the loop, no FMU), all with SOC-corrected economy.
+//! `cargo run --release -p hevsim-optimal --example compare [cycle...]`; `... -- sweep`: adaptive-ECMS (s0, kp,
+//! electric candidate) sweep in the forward plant.
+
+use hevsim_control::{AecmsParams, Controller, Observation, Settings, Strategy};
+use hevsim_optimal::{compare, DpOptions, FuelEconomy, DEFAULT_EQUIVALENCE_EFFICIENCY};
+use hevsim_powertrain::{DriveCycle, Maps, Plant, PlantParams, Powertrain};
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(|s| s.as_str()) == Some("sweep") {
+        let params = PlantParams::default();
+        let pt = Powertrain::new(params.clone(), Maps::embedded_arc());
+        for name in ["udds", "hwfet", "wltc"] {
+            let cycle = DriveCycle::builtin(name).expect("cycle");
+            for ev in [false, true] {
+                for s0 in [2.6, 2.8, 3.0, 3.2, 3.4] {
+                    for kp in [10.0, 20.0, 40.0] {
+                        let a = AecmsParams {
+                            s0,
+                            kp,
+                            electric_candidate: ev,
+                            ..AecmsParams::default()
+                        };
+                        let (f, soc, e) =
+                            forward_with(&params, &pt, &cycle, Strategy::Aecms, false, a);
+                        println!("{name} ev={ev} s0={s0} kp={kp}: fuel {f:.1} soc {soc:.4} corr mpg {:.2} mpg {:.2}", e.corrected_mpg, e.mpg);
+                    }
+                }
+            }
+        }
+        return;
+    }
+    let cycles: Vec<&str> = if args.is_empty() {
+        vec!["udds", "hwfet", "wltc"]
+    } else {
+        args.iter().map(|s| s.as_str()).collect()
+    };
+    let params = PlantParams::default();
+    let pt = Powertrain::new(params.clone(), Maps::embedded_arc());
+    for name in cycles {
+        let cycle = DriveCycle::builtin(name).expect("cycle");
+        let (dp, rows) =
+            compare(&pt, &cycle, &DpOptions::default(), &AecmsParams::default()).expect("compare");
+        println!(
+            "== {name}: {:.0} m, DP solve {:.2} s ({} SOC points), value {:.2} g, marginal {:.0} g/SOC (efficiency {:.3}), unmet {}",
+            dp.distance_m, dp.solve_time_s, dp.soc_points, dp.value_g, dp.marginal_fuel_g_per_soc,
+            dp.marginal_efficiency, dp.unmet_steps
+        );
+        println!(
+            "  {:<11} {:>9} {:>8} {:>8} {:>9} {:>8} {:>9} {:>7}",
+            "strategy", "fuel g", "mpg", "SOC end", "NEC %", "corr g", "corr mpg", "% DP"
+        );
+        for r in &rows {
+            println!(
+                "  {:<11} {:>9.2} {:>8.2} {:>8.4} {:>+9.3} {:>8.2} {:>9.2} {:>7.1}{}",
+                r.strategy,
+                r.fuel_g,
+                r.economy.mpg,
+                r.soc_final,
+                100.0 * r.economy.nec_fraction,
+                r.economy.corrected_fuel_g,
+                r.economy.corrected_mpg,
+                r.percent_of_dp,
+                if r.economy.nec_flag {
+                    "  (|NEC| > 1 %)"
+                } else {
+                    ""
+                }
+            );
+        }
+        // Forward replay through the plant (no FMU): speed_ref with its slope, DP command held per second.
+        let mut plant = Plant::new(params.clone(), Maps::embedded_arc()).expect("plant");
+        let sched = dp.em_torque_schedule();
+        for (k, &cmd) in sched.iter().enumerate() {
+            let t = cycle.time_s[k];
+            let h = cycle.time_s[k + 1] - t;
+            plant
+                .step(t, h, cycle.speed_at(t), cycle.slope_at(t), cmd)
+                .expect("plant step");
+        }
+        let o = plant.outputs();
+        for (strategy, ev) in [
+            (Strategy::Ecms, false),
+            (Strategy::Ecms, true),
+            (Strategy::Aecms, true),
+        ] {
+            let (fuel, soc, e) = forward_controller(&params, &pt, &cycle, strategy, ev);
+            println!(
+                "  {strategy}{} in the forward plant: fuel {fuel:.2} g, SOC end {soc:.4}, {}",
+                if ev && strategy == Strategy::Ecms {
+                    " (electric candidate)"
+                } else {
+                    ""
+                },
+                e.summary_line()
+            );
+        }
+        let e = FuelEconomy::from_soc(
+            &pt,
+            o.fuel_mass,
+            o.distance,
+            params.soc_init,
+            o.soc,
+            DEFAULT_EQUIVALENCE_EFFICIENCY,
+        );
+        println!(
+            "  DP schedule in the forward plant: fuel {:.2} g, SOC end {:.4}, {} ",
+            o.fuel_mass,
+            o.soc,
+            e.summary_line()
+        );
+    }
+}
+
+/// A controller strategy against the forward plant (driver in the loop), as the co-simulation master runs them.
+fn forward_controller(
+    params: &PlantParams,
+    pt: &Powertrain,
+    cycle: &DriveCycle,
+    strategy: Strategy,
+    electric: bool,
+) -> (f64, f64, FuelEconomy) {
+    forward_with(
+        params,
+        pt,
+        cycle,
+        strategy,
+        electric,
+        AecmsParams::default(),
+    )
+}
+
+pub fn forward_with(
+    params: &PlantParams,
+    pt: &Powertrain,
+    cycle: &DriveCycle,
+    strategy: Strategy,
+    electric: bool,
+    aecms: AecmsParams,
+) -> (f64, f64, FuelEconomy) {
+    let mut settings = Settings {
+        strategy,
+        model: Some(Box::new(pt.clone())),
+        ecms_electric_candidate: electric,
+        aecms,
+        ..Settings::default()
+    };
+    settings.config.reward.q_lhv_j_per_kg = params.fuel_lhv;
+    let mut ctrl = Controller::new(settings).expect("settings");
+    ctrl.begin_episode().expect("begin");
+    let mut plant = Plant::new(params.clone(), Maps::embedded_arc()).expect("plant");
+    let obs = |o: &hevsim_powertrain::PlantOutputs| Observation {
+        vehicle_speed: o.vehicle_speed,
+        torque_demand: o.torque_demand,
+        soc: o.soc,
+        fuel_rate: o.fuel_rate,
+        battery_power: o.battery_power,
+    };
+    plant.update_outputs(cycle.speed_at(0.0), 0.0);
+    for k in 0..cycle.len() - 1 {
+        let t = cycle.time_s[k];
+        let h = cycle.time_s[k + 1] - t;
+        let cmd = ctrl.step(&obs(&plant.outputs())).expect("step");
+        plant
+            .step(t, h, cycle.speed_at(t), cycle.slope_at(t), cmd)
+            .expect("plant step");
+    }
+    let o = plant.outputs();
+    ctrl.finish_episode(&obs(&o)).expect("finish");
+    let e = FuelEconomy::from_soc(
+        pt,
+        o.fuel_mass,
+        o.distance,
+        params.soc_init,
+        o.soc,
+        DEFAULT_EQUIVALENCE_EFFICIENCY,
+    );
+    (o.fuel_mass, o.soc, e)
+}
