@@ -14,6 +14,12 @@ use std::path::PathBuf;
 
 const INSTANCE_MAGIC: u64 = 0x4845_5653_494d_4932; // "HEVSIMI2"
 const SNAPSHOT_MAGIC: u64 = 0x4845_5653_494d_5332; // "HEVSIMS2"
+
+/// A tag per model (the address of its description, mixed with a constant), first in every instance and snapshot:
+/// a handle of another FMU in the same process, or a freed one, is refused instead of being used.
+fn tag<M: Model>(magic: u64) -> u64 {
+    magic ^ (M::description() as *const _ as usize as u64)
+}
 const SERIAL_MAGIC: &[u8; 8] = b"HEVSIMFS";
 
 /// The FMI 2.0 Co-Simulation states (fmi2DoStep is synchronous here, so there is no stepInProgress).
@@ -89,6 +95,7 @@ fn allowed_names(m: u8) -> String {
 }
 
 /// One instance behind an `fmi2Component`.
+#[repr(C)]
 pub struct Instance<M: Model> {
     magic: u64,
     state: State,
@@ -117,7 +124,7 @@ unsafe fn instance<'a, M: Model>(c: fmi2Component) -> Option<&'a mut Instance<M>
         return None;
     }
     let inst = &mut *(c as *mut Instance<M>);
-    (inst.magic == INSTANCE_MAGIC).then_some(inst)
+    (inst.magic == tag::<M>(INSTANCE_MAGIC)).then_some(inst)
 }
 
 /// Runs `body` on the instance if `c` is one of ours and the call is allowed in its state; turns a panic into a
@@ -235,7 +242,7 @@ pub unsafe fn instantiate<M: Model>(
         };
         let model = M::instantiate(&ctx, &log)?;
         Ok(Instance {
-            magic: INSTANCE_MAGIC,
+            magic: tag::<M>(INSTANCE_MAGIC),
             state: State::Instantiated,
             log: Logger::new(f.logger, f.componentEnvironment, name, logging_on != 0),
             ctx,
@@ -283,42 +290,37 @@ pub unsafe fn set_debug_logging<M: Model>(
     n: usize,
     categories: *const fmi2String,
 ) -> fmi2Status {
-    call::<M>(c, "fmi2SetDebugLogging", ANY, |inst| {
+    const F: &str = "fmi2SetDebugLogging";
+    call::<M>(c, F, ANY, |inst| {
         if n == 0 {
             inst.log.set_all(on != 0);
             return fmi2OK;
         }
         if categories.is_null() {
-            return fail(
-                inst,
-                "fmi2SetDebugLogging",
-                "categories is null but nCategories > 0",
-            );
+            return fail(inst, F, "categories is null but nCategories > 0");
         }
-        let cats = std::slice::from_raw_parts(categories, n);
-        for &p in cats {
-            let Some(name) = c_str(p) else {
-                return fail(
-                    inst,
-                    "fmi2SetDebugLogging",
-                    "a category name is null or not UTF-8",
-                );
-            };
-            if !inst.log.set_category(name, on != 0) {
-                let known: Vec<&str> = M::description()
-                    .log_categories
-                    .iter()
-                    .map(|c| c.0)
-                    .collect();
-                return fail(
-                    inst,
-                    "fmi2SetDebugLogging",
-                    &format!(
+        let known: Vec<&str> = M::description()
+            .log_categories
+            .iter()
+            .map(|c| c.0)
+            .collect();
+        let mut names = Vec::with_capacity(n);
+        for &p in std::slice::from_raw_parts(categories, n) {
+            match c_str(p) {
+                None => return fail(inst, F, "a category name is null or not UTF-8"),
+                Some(name) if !known.contains(&name) => {
+                    let msg = format!(
                         "unknown log category {name:?} (known: {})",
                         known.join(", ")
-                    ),
-                );
+                    );
+                    return fail(inst, F, &msg);
+                }
+                Some(name) => names.push(name),
             }
+        }
+        // Only once every name is known: a refused call changes nothing.
+        for name in names {
+            inst.log.set_category(name, on != 0);
         }
         fmi2OK
     })
@@ -501,7 +503,8 @@ fn check_pointers<M: Model>(
 }
 
 /// Checks every (vr, value) first and applies them only if all are valid, so a rejected call changes nothing.
-unsafe fn set_values<M: Model, T: Copy>(
+#[allow(clippy::too_many_arguments)]
+unsafe fn set_values<M: Model, T: Copy, O: Default>(
     c: fmi2Component,
     func: &str,
     ty: VarType,
@@ -510,6 +513,8 @@ unsafe fn set_values<M: Model, T: Copy>(
     values: *const T,
     check: impl Fn(&Var, T) -> Result<(), String>,
     apply: impl Fn(&mut M, u32, T) -> Result<(), String>,
+    read: impl Fn(&M, u32) -> O,
+    restore: impl Fn(&mut M, u32, &O),
 ) -> fmi2Status {
     call::<M>(c, func, SETTABLE, |inst| {
         if !check_pointers(inst, func, n, vr, values as *const c_void) {
@@ -543,8 +548,31 @@ unsafe fn set_values<M: Model, T: Copy>(
                 return fail(inst, func, &format!("{}: {msg}", var.name));
             }
         }
-        for (&r, &v) in vrs.iter().zip(vals) {
+        // The model may still refuse a value (e.g. a String it cannot parse). With one value nothing has changed
+        // then; with several, the ones applied before it are put back to the values read before, so a refused call changes nothing.
+        if n == 1 {
+            return match apply(&mut inst.model, vrs[0], vals[0]) {
+                Ok(()) => fmi2OK,
+                Err(msg) => fail(inst, func, &msg),
+            };
+        }
+        // Up to 16 old values on the stack: a master setting several inputs per step allocates nothing.
+        let mut stack: [O; 16] = Default::default();
+        let heap: Vec<O>;
+        let before: &[O] = if n <= stack.len() {
+            for (slot, &r) in stack.iter_mut().zip(vrs) {
+                *slot = read(&inst.model, r);
+            }
+            &stack[..n]
+        } else {
+            heap = vrs.iter().map(|&r| read(&inst.model, r)).collect();
+            &heap
+        };
+        for (k, (&r, &v)) in vrs.iter().zip(vals).enumerate() {
             if let Err(msg) = apply(&mut inst.model, r, v) {
+                for (&done, old) in vrs[..k].iter().zip(before.iter()).rev() {
+                    restore(&mut inst.model, done, old);
+                }
                 return fail(inst, func, &msg);
             }
         }
@@ -671,7 +699,7 @@ pub unsafe fn set_real<M: Model>(
     n: usize,
     v: *const f64,
 ) -> fmi2Status {
-    set_values::<M, f64>(
+    set_values::<M, f64, _>(
         c,
         "fmi2SetReal",
         VarType::Real,
@@ -680,6 +708,8 @@ pub unsafe fn set_real<M: Model>(
         v,
         check_real,
         |m, r, x| m.set_real(r, x),
+        |m, r| m.get_real(r),
+        |m, r, x| drop(m.set_real(r, *x)),
     )
 }
 /// # Safety
@@ -690,7 +720,7 @@ pub unsafe fn set_integer<M: Model>(
     n: usize,
     v: *const i32,
 ) -> fmi2Status {
-    set_values::<M, i32>(
+    set_values::<M, i32, _>(
         c,
         "fmi2SetInteger",
         VarType::Integer,
@@ -699,6 +729,8 @@ pub unsafe fn set_integer<M: Model>(
         v,
         check_integer,
         |m, r, x| m.set_integer(r, x),
+        |m, r| m.get_integer(r),
+        |m, r, x| drop(m.set_integer(r, *x)),
     )
 }
 /// # Safety
@@ -709,7 +741,7 @@ pub unsafe fn set_boolean<M: Model>(
     n: usize,
     v: *const fmi2Boolean,
 ) -> fmi2Status {
-    set_values::<M, fmi2Boolean>(
+    set_values::<M, fmi2Boolean, _>(
         c,
         "fmi2SetBoolean",
         VarType::Boolean,
@@ -718,6 +750,8 @@ pub unsafe fn set_boolean<M: Model>(
         v,
         |_, _| Ok(()),
         |m, r, x| m.set_boolean(r, x != 0),
+        |m, r| m.get_boolean(r),
+        |m, r, x| drop(m.set_boolean(r, *x)),
     )
 }
 /// # Safety
@@ -728,7 +762,7 @@ pub unsafe fn set_string<M: Model>(
     n: usize,
     v: *const fmi2String,
 ) -> fmi2Status {
-    set_values::<M, fmi2String>(
+    set_values::<M, fmi2String, _>(
         c,
         "fmi2SetString",
         VarType::String,
@@ -740,6 +774,8 @@ pub unsafe fn set_string<M: Model>(
             None => Err("string is null or not UTF-8".into()),
         },
         |m, r, p| m.set_string(r, c_str(p).unwrap_or("")),
+        |m, r| m.get_string(r),
+        |m, r, x: &String| drop(m.set_string(r, x)),
     )
 }
 
@@ -795,10 +831,13 @@ pub unsafe fn set_real_input_derivatives<M: Model>(
                 );
             }
         }
-        for ((&r, &o), &x) in vrs.iter().zip(ords).zip(vals) {
-            if let Err(msg) = inst.model.set_real_input_derivative(r, o, x) {
+        for (&r, &o) in vrs.iter().zip(ords) {
+            if let Err(msg) = inst.model.accepts_input_derivative(r, o) {
                 return fail(inst, F, &msg);
             }
+        }
+        for ((&r, &o), &x) in vrs.iter().zip(ords).zip(vals) {
+            inst.model.set_real_input_derivative(r, o, x);
         }
         fmi2OK
     })
@@ -813,7 +852,8 @@ pub unsafe fn get_real_output_derivatives<M: Model>(
     _order: *const fmi2Integer,
     _value: *mut f64,
 ) -> fmi2Status {
-    call::<M>(c, "fmi2GetRealOutputDerivatives", GETTABLE, |inst| {
+    const AFTER_INIT: u8 = mask(&[StepComplete, StepFailed, Terminated, Error]);
+    call::<M>(c, "fmi2GetRealOutputDerivatives", AFTER_INIT, |inst| {
         if n == 0 {
             return fmi2OK;
         }
@@ -1002,6 +1042,7 @@ pub unsafe fn get_string_status<M: Model>(
 }
 
 /// An FMU state: the layer's own fields and the model's bytes.
+#[repr(C)]
 struct Snapshot {
     magic: u64,
     state: State,
@@ -1029,7 +1070,7 @@ fn state_from(code: u8) -> Option<State> {
 
 fn take_snapshot<M: Model>(inst: &Instance<M>) -> Result<Snapshot, String> {
     Ok(Snapshot {
-        magic: SNAPSHOT_MAGIC,
+        magic: tag::<M>(SNAPSHOT_MAGIC),
         state: inst.state,
         start_time: inst.start_time,
         stop_time: inst.stop_time,
@@ -1038,12 +1079,12 @@ fn take_snapshot<M: Model>(inst: &Instance<M>) -> Result<Snapshot, String> {
     })
 }
 
-unsafe fn snapshot_ref<'a>(s: fmi2FMUstate) -> Option<&'a mut Snapshot> {
+unsafe fn snapshot_ref<'a, M: Model>(s: fmi2FMUstate) -> Option<&'a mut Snapshot> {
     if s.is_null() {
         return None;
     }
     let snap = &mut *(s as *mut Snapshot);
-    (snap.magic == SNAPSHOT_MAGIC).then_some(snap)
+    (snap.magic == tag::<M>(SNAPSHOT_MAGIC)).then_some(snap)
 }
 
 const STATE_CALLS: u8 = ANY;
@@ -1060,7 +1101,7 @@ pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, out: *mut fmi2FMUstate) 
             Ok(s) => s,
             Err(msg) => return fail(inst, F, &msg),
         };
-        match snapshot_ref(*out) {
+        match snapshot_ref::<M>(*out) {
             Some(existing) => *existing = snap,
             None => *out = Box::into_raw(Box::new(snap)) as fmi2FMUstate,
         }
@@ -1073,7 +1114,7 @@ pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, out: *mut fmi2FMUstate) 
 pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, s: fmi2FMUstate) -> fmi2Status {
     const F: &str = "fmi2SetFMUstate";
     call::<M>(c, F, STATE_CALLS, |inst| {
-        let Some(snap) = snapshot_ref(s) else {
+        let Some(snap) = snapshot_ref::<M>(s) else {
             return fail(inst, F, "FMUstate is null or was not made by this FMU");
         };
         if let Err(msg) = inst.model.restore_state(&snap.model) {
@@ -1098,10 +1139,11 @@ pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, s: *mut fmi2FMUstate) -
         if (*s).is_null() {
             return fmi2OK;
         }
-        if snapshot_ref(*s).is_none() {
+        if snapshot_ref::<M>(*s).is_none() {
             return fail(inst, F, "FMUstate was not made by this FMU");
         }
-        let boxed = Box::from_raw(*s as *mut Snapshot);
+        let mut boxed = Box::from_raw(*s as *mut Snapshot);
+        boxed.magic = 0;
         drop(boxed);
         *s = std::ptr::null_mut();
         fmi2OK
@@ -1123,7 +1165,7 @@ fn serialize(snap: &Snapshot, guid: &str) -> Vec<u8> {
     b
 }
 
-fn deserialize(bytes: &[u8], guid: &str) -> Result<Snapshot, String> {
+fn deserialize<M: Model>(bytes: &[u8], guid: &str) -> Result<Snapshot, String> {
     struct R<'a>(&'a [u8]);
     impl<'a> R<'a> {
         fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
@@ -1162,7 +1204,7 @@ fn deserialize(bytes: &[u8], guid: &str) -> Result<Snapshot, String> {
         return Err("serialized FMU state has trailing bytes".into());
     }
     Ok(Snapshot {
-        magic: SNAPSHOT_MAGIC,
+        magic: tag::<M>(SNAPSHOT_MAGIC),
         state,
         start_time,
         stop_time: has_stop.then_some(stop),
@@ -1180,7 +1222,7 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(
 ) -> fmi2Status {
     const F: &str = "fmi2SerializedFMUstateSize";
     call::<M>(c, F, STATE_CALLS, |inst| {
-        let Some(snap) = snapshot_ref(s) else {
+        let Some(snap) = snapshot_ref::<M>(s) else {
             return fail(inst, F, "FMUstate is null or was not made by this FMU");
         };
         if size.is_null() {
@@ -1201,7 +1243,7 @@ pub unsafe fn serialize_fmu_state<M: Model>(
 ) -> fmi2Status {
     const F: &str = "fmi2SerializeFMUstate";
     call::<M>(c, F, STATE_CALLS, |inst| {
-        let Some(snap) = snapshot_ref(s) else {
+        let Some(snap) = snapshot_ref::<M>(s) else {
             return fail(inst, F, "FMUstate is null or was not made by this FMU");
         };
         if out.is_null() {
@@ -1237,11 +1279,11 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
             return fail(inst, F, "serializedState or FMUstate pointer is null");
         }
         let data = std::slice::from_raw_parts(bytes as *const u8, size);
-        let snap = match deserialize(data, &M::description().guid()) {
+        let snap = match deserialize::<M>(data, &M::description().guid()) {
             Ok(s) => s,
             Err(msg) => return fail(inst, F, &msg),
         };
-        match snapshot_ref(*out) {
+        match snapshot_ref::<M>(*out) {
             Some(existing) => *existing = snap,
             None => *out = Box::into_raw(Box::new(snap)) as fmi2FMUstate,
         }

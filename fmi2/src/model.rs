@@ -51,17 +51,17 @@ pub trait Model: Sized + Send + 'static {
         Err(format!("String value reference {vr} cannot be set"))
     }
 
-    /// `order`-th time derivative of a Real input over the coming step (canInterpolateInputs).
-    fn set_real_input_derivative(
-        &mut self,
-        vr: u32,
-        order: i32,
-        _value: f64,
-    ) -> Result<(), String> {
+    /// Whether `vr` accepts an input derivative of this `order` (canInterpolateInputs). Checked for every value
+    /// of an fmi2SetRealInputDerivatives call before any is applied.
+    fn accepts_input_derivative(&self, vr: u32, order: i32) -> Result<(), String> {
         Err(format!(
             "input derivatives are not supported (value reference {vr}, order {order})"
         ))
     }
+
+    /// `order`-th time derivative of a Real input over the coming step; only called after
+    /// [`Model::accepts_input_derivative`] agreed.
+    fn set_real_input_derivative(&mut self, _vr: u32, _order: i32, _value: f64) {}
 
     /// Leaves initialisation: the parameters are final; compute the initial outputs.
     fn exit_initialization(&mut self, start_time: f64, log: &Logger) -> Result<(), String>;

@@ -4,11 +4,18 @@
 //! (`run_kind`), each fmi2DoStep records the previous transition and chooses the next EM torque, and fmi2Terminate
 //! evaluates the episode and writes the file (the paper's update at rest). A run that is reset or freed without
 //! fmi2Terminate leaves the file as it was.
+//!
+//! `learning_config` names the preset ([`QConfig::named`]: `paper` or `learning`). The Real parameters `epsilon`,
+//! `alpha`, `gamma`, `s_dis`, `s_chg`, `eta_dis` and `eta_chg` override the preset's values only when the importer
+//! set them (fmi2SetReal after fmi2Instantiate / fmi2Reset); their start values in the variable table are the
+//! paper's and are not applied to the preset. Reading one that was not set gives the preset's value (the start
+//! value while `learning_config` is `paper`). With the `learning` preset, `alpha` is the floor of
+//! max(1/n, alpha) and `epsilon` the exploration rate of iteration 1 (it then decays).
 #![allow(non_snake_case)] // the library is named after the modelIdentifier, as FMI requires
 
 use hevsim_control::{
-    AecmsParams, Controller, EpisodeSummary, LearningMode, Observation, QConfig, Settings,
-    Strategy, WarmStart,
+    AecmsParams, AlphaSchedule, Controller, EpisodeSummary, LearningMode, Observation, QConfig,
+    Settings, Strategy, WarmStart,
 };
 use hevsim_fmi2::{
     export_fmu, Causality, InstantiateContext, Logger, Model, ModelDescription, Start, StepError,
@@ -36,6 +43,36 @@ struct Parameters {
     ecms_electric_candidate: bool,
     aecms_electric_candidate: bool,
     reals: Reals,
+    /// The learning-configuration Reals ([`PRESET_REALS`]) the importer set since instantiation.
+    explicit: Vec<u32>,
+}
+
+/// The Real parameters that override the named learning configuration only when set explicitly.
+const PRESET_REALS: [u32; 7] = [
+    vr::EPSILON,
+    vr::ALPHA,
+    vr::GAMMA,
+    vr::S_DIS,
+    vr::S_CHG,
+    vr::ETA_DIS,
+    vr::ETA_CHG,
+];
+
+/// The preset's own value of one of [`PRESET_REALS`].
+fn preset_real(c: &QConfig, r: u32) -> Option<f64> {
+    Some(match r {
+        vr::EPSILON => c.epsilon,
+        vr::ALPHA => match c.alpha_schedule {
+            AlphaSchedule::Constant => c.alpha,
+            AlphaSchedule::VisitCount { min } => min,
+        },
+        vr::GAMMA => c.gamma,
+        vr::S_DIS => c.reward.s_dis,
+        vr::S_CHG => c.reward.s_chg,
+        vr::ETA_DIS => c.reward.eta_dis,
+        vr::ETA_CHG => c.reward.eta_chg,
+        _ => return None,
+    })
 }
 
 /// The Real inputs and parameters of the controller's own table (not the powertrain constants).
@@ -104,13 +141,31 @@ impl ControllerFmu {
         let warm_start: WarmStart = p.warm_start.parse().map_err(|e| format!("{e}"))?;
         let learning: LearningMode = p.learning.parse().map_err(|e| format!("{e}"))?;
         let mut config = QConfig::named(&p.learning_config).map_err(|e| format!("{e}"))?;
-        config.epsilon = x.epsilon;
-        config.alpha = x.alpha;
-        config.gamma = x.gamma;
-        config.reward.s_dis = x.s_dis;
-        config.reward.s_chg = x.s_chg;
-        config.reward.eta_dis = x.eta_dis;
-        config.reward.eta_chg = x.eta_chg;
+        let set = |r: u32| p.explicit.contains(&r);
+        if set(vr::EPSILON) {
+            config.epsilon = x.epsilon;
+        }
+        if set(vr::ALPHA) {
+            config.alpha = x.alpha;
+            if let AlphaSchedule::VisitCount { min } = &mut config.alpha_schedule {
+                *min = x.alpha;
+            }
+        }
+        if set(vr::GAMMA) {
+            config.gamma = x.gamma;
+        }
+        if set(vr::S_DIS) {
+            config.reward.s_dis = x.s_dis;
+        }
+        if set(vr::S_CHG) {
+            config.reward.s_chg = x.s_chg;
+        }
+        if set(vr::ETA_DIS) {
+            config.reward.eta_dis = x.eta_dis;
+        }
+        if set(vr::ETA_CHG) {
+            config.reward.eta_chg = x.eta_chg;
+        }
         config.reward.q_lhv_j_per_kg = self.powertrain.fuel_lhv;
         let needs_model = strategy.needs_model() || warm_start == WarmStart::Ecms;
         let model: Option<Box<dyn hevsim_control::PowertrainModel + Send>> = if needs_model {
@@ -187,6 +242,8 @@ impl Model for ControllerFmu {
         {
             apply_start(&mut m, v)?;
         }
+        // Start values are not explicit settings: the named configuration keeps its own values.
+        m.p.explicit.clear();
         Ok(m)
     }
 
@@ -197,6 +254,13 @@ impl Model for ControllerFmu {
             vr::REWARD => st.map_or(0.0, |s| s.last_reward),
             vr::EPISODE_RETURN => st.map_or(0.0, |s| s.episode_return),
             vr::R_TOT => st.map_or(0.0, |s| s.r_tot),
+            _ if PRESET_REALS.contains(&r) && !self.p.explicit.contains(&r) => {
+                match QConfig::named(&self.p.learning_config) {
+                    Ok(c) => preset_real(&c, r).unwrap_or(f64::NAN),
+                    // unknown name (refused at fmi2ExitInitializationMode): the start value
+                    Err(_) => real_field(&mut self.p.reals.clone(), r).map_or(f64::NAN, |f| *f),
+                }
+            }
             _ => real_field(&mut self.p.reals.clone(), r)
                 .map(|f| *f)
                 .or_else(|| pt::get_real(&self.powertrain, r))
@@ -207,6 +271,9 @@ impl Model for ControllerFmu {
     fn set_real(&mut self, r: u32, v: f64) -> Result<(), String> {
         if let Some(f) = real_field(&mut self.p.reals, r) {
             *f = v;
+            if PRESET_REALS.contains(&r) && !self.p.explicit.contains(&r) {
+                self.p.explicit.push(r);
+            }
             return Ok(());
         }
         pt::set_real(&mut self.powertrain, r, v)
@@ -353,3 +420,67 @@ fn apply_start(m: &mut ControllerFmu, v: &Var) -> Result<(), String> {
 }
 
 export_fmu!(ControllerFmu);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fmu() -> ControllerFmu {
+        let ctx = InstantiateContext {
+            instance_name: "test".into(),
+            resource_location: None,
+            resources: None,
+        };
+        let log = Logger::new(None, std::ptr::null_mut(), "test", false);
+        ControllerFmu::instantiate(&ctx, &log).unwrap()
+    }
+
+    #[test]
+    fn start_values_do_not_override_the_named_configuration() {
+        let mut m = fmu();
+        // paper: the start values are the paper's, the configuration is the paper's
+        let mut paper = QConfig::paper();
+        paper.reward.q_lhv_j_per_kg = PlantParams::default().fuel_lhv;
+        assert_eq!(m.settings().unwrap().config, paper);
+        assert_eq!(m.get_real(vr::EPSILON), 0.1);
+        assert_eq!(m.get_real(vr::GAMMA), 1.0);
+        // learning: its own values, although epsilon/alpha/gamma still hold their start values 0.1/0.1/1.0
+        m.set_string(vr::LEARNING_CONFIG, "learning").unwrap();
+        let mut learning = QConfig::learning();
+        learning.reward.q_lhv_j_per_kg = PlantParams::default().fuel_lhv;
+        assert_eq!(m.settings().unwrap().config, learning);
+        // reading a parameter that was not set gives the configuration's value
+        assert_eq!(
+            [vr::EPSILON, vr::ALPHA, vr::GAMMA, vr::S_DIS, vr::ETA_CHG].map(|r| m.get_real(r)),
+            [0.2, 0.02, 0.9, 3.0, 0.95]
+        );
+    }
+
+    #[test]
+    fn explicitly_set_values_override_the_named_configuration() {
+        let mut m = fmu();
+        m.set_string(vr::LEARNING_CONFIG, "learning").unwrap();
+        m.set_real(vr::EPSILON, 0.3).unwrap();
+        m.set_real(vr::ALPHA, 0.05).unwrap();
+        m.set_real(vr::S_CHG, 2.5).unwrap();
+        let c = m.settings().unwrap().config;
+        assert_eq!(c.epsilon, 0.3);
+        assert_eq!(c.alpha, 0.05);
+        assert_eq!(c.alpha_schedule, AlphaSchedule::VisitCount { min: 0.05 });
+        assert_eq!(c.reward.s_chg, 2.5);
+        // the others keep the preset's values
+        assert_eq!((c.gamma, c.reward.s_dis, c.epsilon_half_life), (0.9, 3.0, Some(100.0)));
+        assert_eq!((m.get_real(vr::EPSILON), m.get_real(vr::GAMMA)), (0.3, 0.9));
+        // setting a value equal to its start value is explicit too
+        m.set_real(vr::GAMMA, 1.0).unwrap();
+        assert_eq!(m.settings().unwrap().config.gamma, 1.0);
+        // with the paper configuration, explicit values are applied as before
+        let mut p = fmu();
+        p.set_real(vr::ALPHA, 0.3).unwrap();
+        let c = p.settings().unwrap().config;
+        assert_eq!((c.alpha, c.alpha_schedule), (0.3, AlphaSchedule::Constant));
+        // a reset (a new instantiation) forgets what was set
+        let m = fmu();
+        assert!(m.p.explicit.is_empty());
+    }
+}

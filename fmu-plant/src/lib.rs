@@ -33,7 +33,10 @@ struct Inputs {
 /// Everything that determines the plant's future, for fmi2GetFMUstate / serialisation.
 #[derive(Serialize, Deserialize)]
 struct Saved {
+    /// The parameters as set (possibly not yet consistent, e.g. between two fmi2SetReal calls).
     params: PlantParams,
+    /// The parameters the running plant was built with (always valid).
+    built: PlantParams,
     state: PlantState,
     inputs: Inputs,
 }
@@ -149,12 +152,9 @@ impl Model for PlantFmu {
         Ok(())
     }
 
-    fn set_real_input_derivative(&mut self, r: u32, order: i32, v: f64) -> Result<(), String> {
+    fn accepts_input_derivative(&self, r: u32, order: i32) -> Result<(), String> {
         match (r, order) {
-            (vr::SPEED_REF, 1) => {
-                self.inputs.speed_ref_der = v;
-                Ok(())
-            }
+            (vr::SPEED_REF, 1) => Ok(()),
             (vr::SPEED_REF, _) => Err(format!(
                 "speed_ref: derivative order {order} is not supported (only 1)"
             )),
@@ -162,6 +162,10 @@ impl Model for PlantFmu {
                 "value reference {r}: only speed_ref takes an input derivative"
             )),
         }
+    }
+
+    fn set_real_input_derivative(&mut self, _r: u32, _order: i32, v: f64) {
+        self.inputs.speed_ref_der = v;
     }
 
     fn exit_initialization(&mut self, _start_time: f64, log: &Logger) -> Result<(), String> {
@@ -192,18 +196,21 @@ impl Model for PlantFmu {
     fn save_state(&self) -> Result<Vec<u8>, String> {
         let saved = Saved {
             params: self.params.clone(),
+            built: self.plant.params().clone(),
             state: self.plant.state(),
             inputs: self.inputs,
         };
         serde_json::to_vec(&saved).map_err(|e| format!("cannot save the plant state: {e}"))
     }
 
+    /// Builds the saved plant first and changes nothing if that fails.
     fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
         let saved: Saved =
             serde_json::from_slice(bytes).map_err(|e| format!("not a HevPlant state: {e}"))?;
+        let mut plant = Plant::new(saved.built, self.maps.clone()).map_err(|e| e.to_string())?;
+        plant.set_state(saved.state);
+        self.plant = plant;
         self.params = saved.params;
-        self.rebuild()?;
-        self.plant.set_state(saved.state);
         self.inputs = saved.inputs;
         Ok(())
     }

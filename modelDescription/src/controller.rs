@@ -7,13 +7,13 @@ use hevsim_fmi2::{variables, Capabilities, ModelDescription, Var, LOG_CATEGORIES
 variables! {
     pub mod vr;
     static OWN = {
-        VEHICLE_SPEED = 0 => Var::real("vehicle_speed").input().unit("m/s").start_real(0.0).desc("Vehicle speed"),
-        TORQUE_DEMAND = 1 => Var::real("torque_demand").input().unit("N.m").start_real(0.0)
+        VEHICLE_SPEED = 0 => Var::real("vehicle_speed").input().unit("m/s").start_real(0.0).range(-10.0, 200.0).desc("Vehicle speed"),
+        TORQUE_DEMAND = 1 => Var::real("torque_demand").input().unit("N.m").start_real(0.0).range(-1e5, 1e5)
             .desc("Driver's torque demand at the transmission input"),
-        SOC = 2 => Var::real("soc").input().start_real(0.6).desc("Battery state of charge"),
-        FUEL_RATE = 3 => Var::real("fuel_rate").input().unit("g/s").start_real(0.0)
+        SOC = 2 => Var::real("soc").input().start_real(0.6).range(0.0, 1.0).desc("Battery state of charge"),
+        FUEL_RATE = 3 => Var::real("fuel_rate").input().unit("g/s").start_real(0.0).range(-1.0, 1e4)
             .desc("Engine fuel rate over the step that just ended (reward of the previous action)"),
-        BATTERY_POWER = 4 => Var::real("battery_power").input().unit("W").start_real(0.0)
+        BATTERY_POWER = 4 => Var::real("battery_power").input().unit("W").start_real(0.0).range(-1e7, 1e7)
             .desc("Battery power (positive = discharge) over the step that just ended"),
         EM_TORQUE_CMD = 10 => Var::real("em_torque_cmd").output().unit("N.m")
             .desc("EM torque command for the coming step"),
@@ -37,17 +37,24 @@ variables! {
         LEARNING = 302 => Var::string("learning").parameter().start_string("train")
             .desc("train (paper Table 2 protocol through qtable_path) or off (greedy on the table, nothing written)"),
         LEARNING_CONFIG = 303 => Var::string("learning_config").parameter().start_string("paper")
-            .desc("Named learning configuration: paper (Table 2 literally)"),
-        EPSILON = 304 => Var::real("epsilon").parameter().start_real(0.1).range(0.0, 1.0).desc("Exploration rate"),
-        ALPHA = 305 => Var::real("alpha").parameter().start_real(0.1).range(0.0, 1.0).desc("Learning rate"),
-        GAMMA = 306 => Var::real("gamma").parameter().start_real(1.0).range(0.0, 1.0).desc("Discount factor"),
+            .desc("Named learning configuration: paper (Table 2 literally; stops learning after its first iteration on a deterministic plant) or learning (36 actions, distance-credit reward, gamma 0.9, visit-count alpha, decaying epsilon, every exploration run updates Q); see the README"),
+        EPSILON = 304 => Var::real("epsilon").parameter().start_real(0.1).range(0.0, 1.0)
+            .desc("Exploration rate (learning configuration: of iteration 1, then decaying); default: the learning configuration's value (paper: 0.1, learning: 0.2)"),
+        ALPHA = 305 => Var::real("alpha").parameter().start_real(0.1).range(0.0, 1.0)
+            .desc("Learning rate (learning configuration: the floor of max(1/n, alpha)); default: the learning configuration's value (paper: 0.1, learning: 0.02)"),
+        GAMMA = 306 => Var::real("gamma").parameter().start_real(1.0).range(0.0, 1.0)
+            .desc("Discount factor; default: the learning configuration's value (paper: 1.0, learning: 0.9)"),
         SEED = 307 => Var::integer("seed").parameter().start_integer(1).min(0.0).desc("Random seed of the exploration"),
         QTABLE_PATH = 308 => Var::string("qtable_path").parameter().start_string("")
             .desc("File that keeps the Q table, R_tot and the iteration count between runs"),
-        S_DIS = 309 => Var::real("s_dis").parameter().start_real(3.0).min(0.0).desc("Discharge equivalence factor (eq. 26)"),
-        S_CHG = 310 => Var::real("s_chg").parameter().start_real(3.0).min(0.0).desc("Charge equivalence factor (eq. 26)"),
-        ETA_DIS = 311 => Var::real("eta_dis").parameter().start_real(0.95).range(0.01, 1.0).desc("Discharge efficiency (eq. 26)"),
-        ETA_CHG = 312 => Var::real("eta_chg").parameter().start_real(0.95).range(0.01, 1.0).desc("Charge efficiency (eq. 26)"),
+        S_DIS = 309 => Var::real("s_dis").parameter().start_real(3.0).min(0.0)
+            .desc("Discharge equivalence factor (eq. 26); default: the learning configuration's value (paper: 3)"),
+        S_CHG = 310 => Var::real("s_chg").parameter().start_real(3.0).min(0.0)
+            .desc("Charge equivalence factor (eq. 26); default: the learning configuration's value (paper: 3)"),
+        ETA_DIS = 311 => Var::real("eta_dis").parameter().start_real(0.95).range(0.01, 1.0)
+            .desc("Discharge efficiency (eq. 26); default: the learning configuration's value (paper: 0.95)"),
+        ETA_CHG = 312 => Var::real("eta_chg").parameter().start_real(0.95).range(0.01, 1.0)
+            .desc("Charge efficiency (eq. 26); default: the learning configuration's value (paper: 0.95)"),
         MAPS_DIR = 313 => Var::string("maps_dir").parameter().start_string("")
             .desc("Folder with the component maps ECMS uses; empty = the FMU's own resources"),
         ECMS_ELECTRIC_CANDIDATE = 314 => Var::boolean("ecms_electric_candidate").parameter().start_boolean(true)

@@ -7,13 +7,13 @@ use hevsim_powertrain::params::{PlantParams, SplitMode};
 variables! {
     pub mod vr;
     pub static POWERTRAIN_PARAMETERS = {
-        WHEEL_RADIUS = 100 => Var::real("wheel_radius").parameter().unit("m").start_real(0.31).min(0.05)
+        WHEEL_RADIUS = 100 => Var::real("wheel_radius").parameter().unit("m").start_real(0.31).range(0.05, 2.0)
             .desc("Wheel radius r_whl (ours; not in the paper)"),
-        GEAR_RATIO_1 = 101 => Var::real("gear_ratio_1").parameter().start_real(2.847).min(0.1).desc("1st gear ratio (paper Table 1)"),
-        GEAR_RATIO_2 = 102 => Var::real("gear_ratio_2").parameter().start_real(1.552).min(0.1).desc("2nd gear ratio (paper Table 1)"),
-        GEAR_RATIO_3 = 103 => Var::real("gear_ratio_3").parameter().start_real(1.0).min(0.1).desc("3rd gear ratio (paper Table 1)"),
-        GEAR_RATIO_4 = 104 => Var::real("gear_ratio_4").parameter().start_real(0.7).min(0.1).desc("4th gear ratio (paper Table 1)"),
-        FINAL_DRIVE_RATIO = 105 => Var::real("final_drive_ratio").parameter().start_real(4.13).min(0.1)
+        GEAR_RATIO_1 = 101 => Var::real("gear_ratio_1").parameter().start_real(2.847).range(0.1, 20.0).desc("1st gear ratio (paper Table 1)"),
+        GEAR_RATIO_2 = 102 => Var::real("gear_ratio_2").parameter().start_real(1.552).range(0.1, 20.0).desc("2nd gear ratio (paper Table 1)"),
+        GEAR_RATIO_3 = 103 => Var::real("gear_ratio_3").parameter().start_real(1.0).range(0.1, 20.0).desc("3rd gear ratio (paper Table 1)"),
+        GEAR_RATIO_4 = 104 => Var::real("gear_ratio_4").parameter().start_real(0.7).range(0.1, 20.0).desc("4th gear ratio (paper Table 1)"),
+        FINAL_DRIVE_RATIO = 105 => Var::real("final_drive_ratio").parameter().start_real(4.13).range(0.1, 20.0)
             .desc("Final drive ratio r_fd (paper Table 1)"),
         TRANSMISSION_EFFICIENCY = 106 => Var::real("transmission_efficiency").parameter().start_real(0.95).range(0.01, 1.0)
             .desc("Gearbox and final drive efficiency eta_trans (ours)"),
@@ -25,9 +25,9 @@ variables! {
             .desc("Engine idle speed (paper Table 1)"),
         ENGINE_MAX_SPEED = 110 => Var::real("engine_max_speed").parameter().unit("rpm").start_real(6000.0).range(1000.0, 20000.0)
             .desc("Engine maximum speed (paper Table 1)"),
-        FUEL_LHV = 111 => Var::real("fuel_lhv").parameter().unit("J/kg").start_real(42.6e6).min(1e6)
+        FUEL_LHV = 111 => Var::real("fuel_lhv").parameter().unit("J/kg").start_real(42.6e6).range(1e6, 1e9)
             .desc("Fuel lower heating value (ADVISOR gasoline)"),
-        EM_REDUCTION_RATIO = 112 => Var::real("em_reduction_ratio").parameter().start_real(6.0).min(0.1)
+        EM_REDUCTION_RATIO = 112 => Var::real("em_reduction_ratio").parameter().start_real(6.0).range(0.1, 50.0)
             .desc("EM to rear-wheel reduction r_EM (ours)"),
         EM_MECH_EFFICIENCY = 113 => Var::real("em_mech_efficiency").parameter().start_real(0.97).range(0.01, 1.0)
             .desc("EM reduction efficiency eta_EM_mech (ours)"),
@@ -35,9 +35,9 @@ variables! {
             .desc("Battery cells in series (paper Table 1)"),
         CELLS_PARALLEL = 115 => Var::integer("cells_parallel").parameter().start_integer(1).range(1.0, 1000.0)
             .desc("Battery strings in parallel (paper Table 1)"),
-        CELL_CAPACITY = 116 => Var::real("cell_capacity").parameter().unit("A.h").start_real(6.5).min(0.01)
+        CELL_CAPACITY = 116 => Var::real("cell_capacity").parameter().unit("A.h").start_real(6.5).range(0.01, 1000.0)
             .desc("Cell capacity (paper Table 1)"),
-        BATTERY_CURRENT_MAX = 117 => Var::real("battery_current_max").parameter().unit("A").start_real(200.0).min(0.0)
+        BATTERY_CURRENT_MAX = 117 => Var::real("battery_current_max").parameter().unit("A").start_real(200.0).range(0.0, 1e5)
             .desc("Battery current limit, charge and discharge"),
         SOC_MIN = 118 => Var::real("soc_min").parameter().start_real(0.3).range(0.0, 1.0).desc("Lower end of the SOC window"),
         SOC_MAX = 119 => Var::real("soc_max").parameter().start_real(0.9).range(0.0, 1.0).desc("Upper end of the SOC window"),

@@ -83,7 +83,7 @@ impl Driver {
         let d = self.derivative(s, error, dt);
         let mut integral = s.integral + error * dt;
         if self.ki > 0.0 {
-            integral = integral.clamp(-1.0 / self.ki, 1.0 / self.ki);
+            integral = integral.max(-1.0 / self.ki).min(1.0 / self.ki);
         }
         let u = self.kp * error + self.ki * integral + d;
         // Conditional integration: do not wind up further while saturated in the error's direction.

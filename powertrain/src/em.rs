@@ -118,7 +118,7 @@ impl ElectricMachine {
     /// cost more loss than it recovers). When no torque is feasible, the one with the least violation.
     #[inline]
     pub fn limit(&self, maps: &Maps, s: &EmAtSpeed, command: f64, p_min: f64, p_max: f64) -> EmOp {
-        let t = command.clamp(-s.peak_torque, s.peak_torque);
+        let t = command.max(-s.peak_torque).min(s.peak_torque); // not clamp: no panic on NaN bounds
         let p = self.power(maps, s, t);
         if p <= p_max && p >= p_min {
             return EmOp {
@@ -177,11 +177,11 @@ impl ElectricMachine {
                 (s1.min(s2).max(0.0), s1.max(s2).min(1.0))
             };
             if lo <= hi && dt > 0.0 {
-                let sc = ((t - a.0) / dt).clamp(lo, hi);
+                let sc = ((t - a.0) / dt).max(lo).min(hi);
                 let tt = a.0 + sc * dt;
                 let dist = (tt - t).abs();
                 if best.is_none_or(|bb| dist < bb.0) {
-                    let pp = (a.1 + sc * dp).clamp(p_min, p_max);
+                    let pp = (a.1 + sc * dp).max(p_min).min(p_max);
                     best = Some((dist, tt, pp));
                 }
             }
