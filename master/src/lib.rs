@@ -2,10 +2,23 @@
 //!
 //! The master treats every FMU, ours or a third party's, the same way: it opens the `.fmu` archive, parses
 //! `modelDescription.xml`, loads `binaries/<platform>/<modelIdentifier>.so` through the FMI 2.0 C interface and
-//! drives instances of it. Nothing here links the FMUs' Rust code: see [`fmi`].
+//! drives instances of it. Nothing here links the FMUs' Rust code to simulate: see [`fmi`]. (The physics and
+//! control crates are linked for drive cycles, unit conversions and the no-FMI floor of [`mod@bench`] only.)
+//!
+//! - [`fmi`]: FMU import.
+//! - [`system`]: plant + controller + drive-cycle reference, connected by name, stepped at 1 s.
+//! - [`training`]: the paper's learning loop over runs, seeds in parallel, checkpoints and resume.
+//! - [`commands`]: `simulate`, `train`, `evaluate`, `bench` (the CLI in `main.rs` only parses flags).
 
+pub mod bench;
+pub mod commands;
+pub mod error;
 pub mod fmi;
+pub mod paths;
+pub mod system;
+pub mod training;
 
+pub use error::{Error, Result};
 pub use fmi::{
     Causality, ExtractLimits, FmiError, Fmu, FmuInstance, FmuState, ImportError, InstanceOptions,
     LoadOptions, LogMessage, LogSink, ModelDescription, ScalarType, ScalarVariable, Status,

@@ -1,23 +1,52 @@
-//! The `hevsim` command line. Kept thin: all logic lives in the library.
+//! The `hevsim` command line. Kept thin: flags are parsed here, everything else lives in the library.
 
+use std::path::PathBuf;
 use std::process::ExitCode;
 
+use clap::{Parser, Subcommand};
+use hevsim::commands::{self, bench, evaluate, simulate, train};
+
+/// Fixed-step (1 s) co-simulation of a plant FMU and the hevsim controller FMU on a drive cycle.
+#[derive(Parser)]
+#[command(name = "hevsim", version)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// One run (learning off): DIR/timeseries.csv and DIR/summary.json
+    Simulate(simulate::SimulateArgs),
+    /// The paper's learning loop: DIR/learning_curve.csv and DIR/qtable_seed{k}.json; resumes an existing DIR
+    Train(train::TrainArgs),
+    /// A learned Q table on a cycle, learning off: DIR/timeseries.csv and DIR/summary.json
+    Evaluate(evaluate::EvaluateArgs),
+    /// Master overhead per step against a no-FMI floor, and the wall time of a training
+    Bench(bench::BenchArgs),
+    /// Print an FMU's model description summary
+    Inspect {
+        /// The .fmu file
+        fmu: PathBuf,
+    },
+}
+
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    match args.first().map(String::as_str) {
-        Some("inspect") if args.len() == 2 => match hevsim::Fmu::load(&args[1]) {
-            Ok(fmu) => {
-                print!("{}", fmu.description().summary());
-                ExitCode::SUCCESS
-            }
-            Err(e) => {
-                eprintln!("hevsim: {e}");
-                ExitCode::FAILURE
-            }
-        },
-        _ => {
-            eprintln!("usage: hevsim inspect FILE.fmu");
-            ExitCode::from(2)
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Simulate(a) => simulate::run(a).map(|s| println!("{}", commands::describe(&s))),
+        Command::Evaluate(a) => evaluate::run(a).map(|s| println!("{}", commands::describe(&s))),
+        Command::Train(a) => train::run(a).map(|o| print!("{}", train::describe(&o))),
+        Command::Bench(a) => bench::run(a).map(|r| print!("{}", hevsim::bench::table(&r))),
+        Command::Inspect { fmu } => hevsim::Fmu::load(fmu)
+            .map(|f| print!("{}", f.description().summary()))
+            .map_err(hevsim::Error::from),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("hevsim: error: {e}");
+            ExitCode::FAILURE
         }
     }
 }

@@ -1,0 +1,39 @@
+//! `hevsim bench`: master overhead per step and training wall time (see [`crate::bench`]).
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use super::{load_system, write_json, SystemArgs};
+use crate::bench::{self, BenchConfig, BenchReport};
+use crate::error::Result;
+
+#[derive(Debug, Clone, Args)]
+pub struct BenchArgs {
+    /// Measured episodes per case
+    #[arg(long, default_value_t = 31)]
+    pub runs: usize,
+    /// Iterations of the training benchmark (1 seed, UDDS); 0 skips it
+    #[arg(long, default_value_t = 5000)]
+    pub train_iterations: u64,
+    /// Also write the figures as JSON
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    #[command(flatten)]
+    pub system: SystemArgs,
+}
+
+pub fn run(args: &BenchArgs) -> Result<BenchReport> {
+    let sys = load_system(&args.system)?;
+    let report = bench::run(
+        &sys,
+        &BenchConfig {
+            runs: args.runs,
+            train_iterations: args.train_iterations,
+        },
+    )?;
+    if let Some(p) = &args.json {
+        write_json(p, &report)?;
+    }
+    Ok(report)
+}

@@ -1,0 +1,226 @@
+//! The commands, one file each; `main.rs` only parses the flags into these argument structs.
+
+pub mod bench;
+pub mod evaluate;
+pub mod simulate;
+pub mod train;
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use serde::Serialize;
+
+use crate::bail;
+use crate::error::{io_error, Error, Result};
+use crate::paths;
+use crate::system::mapping::{Mapping, SystemFile};
+use crate::system::metrics::Metrics;
+use crate::system::params::split_assignment;
+use crate::system::recorder::Timeseries;
+use crate::system::reference::{self, ReferenceFeed};
+use crate::system::{ControllerSetup, LoadedSystem, SystemSpec, STEP};
+
+/// The FMUs and their connections, common to every command.
+#[derive(Debug, Clone, Default, Args)]
+pub struct SystemArgs {
+    /// Plant FMU [default: HevPlant.fmu in $HEVSIM_FMU_DIR or target/fmu]
+    #[arg(long, value_name = "FILE.fmu")]
+    pub plant: Option<PathBuf>,
+    /// Controller FMU [default: HevController.fmu in $HEVSIM_FMU_DIR or target/fmu]
+    #[arg(long, value_name = "FILE.fmu")]
+    pub controller: Option<PathBuf>,
+    /// Connect our signal to a plant variable: ours=theirs, ours=theirs*factor (theirs = factor * ours), or
+    /// ours= to leave an optional signal unconnected. Repeatable; overrides the system file.
+    #[arg(long = "map", value_name = "OURS=THEIRS[*FACTOR]")]
+    pub map: Vec<String>,
+    /// System file: JSON (plant, controller, connections, plant_parameters, controller_parameters) or an SSP
+    /// SystemStructure .ssd (components and connections)
+    #[arg(long, value_name = "FILE.json|FILE.ssd")]
+    pub system: Option<PathBuf>,
+    /// Set a parameter before initialisation: plant.NAME=VALUE or controller.NAME=VALUE. Repeatable.
+    #[arg(long = "set", value_name = "FMU.NAME=VALUE")]
+    pub set: Vec<String>,
+    /// Print every FMU log message (by default only warnings; errors are quoted in the error message)
+    #[arg(long)]
+    pub verbose: bool,
+}
+
+impl SystemArgs {
+    /// The system the flags (and the system file) describe.
+    pub fn spec(&self) -> Result<SystemSpec> {
+        let file = match &self.system {
+            Some(p) if !is_ssd(p) => Some((SystemFile::read(p)?, p.clone())),
+            _ => None,
+        };
+        let mut mapping = Mapping::default();
+        let mut plant_params = Vec::new();
+        let mut controller_params = Vec::new();
+        let (mut plant, mut controller) = (None, None);
+        if let Some(p) = self.system.as_ref().filter(|p| is_ssd(p)) {
+            let sys = crate::system::ssp::read(p)?;
+            mapping = sys.mapping;
+            plant = Some(sys.plant);
+            controller = Some(sys.controller);
+        } else if let Some((f, path)) = &file {
+            f.add_to(&mut mapping, path)?;
+            plant_params = SystemFile::parameters(&f.plant_parameters);
+            controller_params = SystemFile::parameters(&f.controller_parameters);
+            plant = f.plant.clone();
+            controller = f.controller.clone();
+        }
+        for m in &self.map {
+            mapping.add_flag(m)?;
+        }
+        for s in &self.set {
+            let (name, value) = split_assignment(s, "--set")?;
+            if let Some(n) = name.strip_prefix("plant.") {
+                plant_params.push((n.to_string(), value));
+            } else if let Some(n) = name.strip_prefix("controller.") {
+                controller_params.push((n.to_string(), value));
+            } else {
+                bail!("--set {s}: name the FMU, as plant.{name}=... or controller.{name}=...");
+            }
+        }
+        let plant = self.plant.clone().or(plant);
+        let controller = self.controller.clone().or(controller);
+        Ok(SystemSpec {
+            plant: paths::fmu_path(plant.as_deref(), "HevPlant.fmu")?,
+            controller: paths::fmu_path(controller.as_deref(), "HevController.fmu")?,
+            mapping,
+            plant_params,
+            controller_params,
+            verbose: self.verbose,
+        })
+    }
+}
+
+fn is_ssd(p: &Path) -> bool {
+    p.extension().is_some_and(|e| e.eq_ignore_ascii_case("ssd"))
+}
+
+/// Load the system and print its notes.
+pub fn load_system(args: &SystemArgs) -> Result<LoadedSystem> {
+    let sys = LoadedSystem::load(&args.spec()?)?;
+    for n in sys.notes() {
+        eprintln!("hevsim: note: {n}");
+    }
+    Ok(sys)
+}
+
+/// summary.json of one run.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// false when the run stopped on an error (then `error` says why).
+    pub completed: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+    #[serde(flatten)]
+    pub metrics: Metrics,
+    /// Net battery energy in kWh (positive = discharged), beside the raw mpg.
+    pub battery_energy_net_kwh: f64,
+    pub strategy: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub warm_start: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub qtable: Option<String>,
+    /// Completed learning iterations of the Q table used (Q-learning).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub qtable_iteration: Option<i32>,
+    pub run_kind: String,
+    pub episode_return: Option<f64>,
+    pub cycle: String,
+    pub steps: usize,
+    pub step_size_s: f64,
+    pub start_time_s: f64,
+    pub stop_time_s: f64,
+    /// How speed_ref reached the plant: input_derivatives (v(t) + slope) or end_of_step (v(t+h)).
+    pub reference_feeding: String,
+    pub plant: String,
+    pub controller: String,
+}
+
+/// Write `value` as pretty JSON, atomically (a temporary file renamed over `path`: a kill leaves the old file or
+/// the new one).
+pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
+    let text = serde_json::to_string_pretty(value)
+        .map_err(|e| Error::new(format!("{}: cannot encode JSON: {e}", path.display())))?;
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    std::fs::write(&tmp, text + "\n").map_err(|e| io_error(path, "cannot write", e))?;
+    std::fs::rename(&tmp, path).map_err(|e| io_error(path, "cannot write", e))
+}
+
+/// What a single run is: the parts of [`Summary`] that come from the command.
+pub struct RunRequest<'a> {
+    pub cycle: &'a str,
+    pub setup: ControllerSetup,
+    /// The Q-table file, reported in the summary.
+    pub qtable: Option<&'a Path>,
+    pub out: &'a Path,
+}
+
+/// One run into `out`: timeseries.csv and summary.json, also (partial) when the run fails, in which case the
+/// error is returned after writing them.
+pub fn run_once(sys: &LoadedSystem, req: &RunRequest) -> Result<Summary> {
+    let cycle = reference::load_cycle(req.cycle)?;
+    let feed = ReferenceFeed::new(&cycle, STEP)?;
+    paths::output_dir(req.out)?;
+    let mut system = sys.instantiate("")?;
+    let mut ts: Timeseries = system.wiring().timeseries(&feed);
+    let result = system.run_episode(&feed, &req.setup, Some(&mut ts));
+    let (completed, error, metrics, steps, report) = match &result {
+        Ok(ep) => (true, None, ep.metrics, ep.steps, Some(ep.report)),
+        Err(f) => (false, Some(f.error.to_string()), f.metrics, f.steps, None),
+    };
+    let ql = req.setup.strategy == "qlearning";
+    let summary = Summary {
+        completed,
+        error,
+        metrics,
+        battery_energy_net_kwh: metrics.battery_energy_net_j / 3.6e6,
+        strategy: req.setup.strategy.clone(),
+        warm_start: ql.then(|| req.setup.warm_start.clone()),
+        qtable: req.qtable.map(|p| p.display().to_string()),
+        qtable_iteration: report.filter(|_| ql).map(|r| r.iteration_before),
+        run_kind: crate::system::run_kind::name(report.map_or(-1, |r| r.run_kind)).to_string(),
+        episode_return: report.map(|r| r.episode_return),
+        cycle: req.cycle.to_string(),
+        steps,
+        step_size_s: STEP,
+        start_time_s: feed.t0,
+        stop_time_s: feed.time(steps),
+        reference_feeding: sys.wiring.feeding.as_str().to_string(),
+        plant: sys.plant_path().display().to_string(),
+        controller: sys.controller_path().display().to_string(),
+    };
+    ts.write_csv(&req.out.join("timeseries.csv"))?;
+    write_json(&req.out.join("summary.json"), &summary)?;
+    match result {
+        Ok(_) => Ok(summary),
+        Err(f) => Err(f.error.context(format!(
+            "run stopped after {} of {} steps (partial results in {})",
+            f.steps,
+            feed.steps,
+            req.out.display()
+        ))),
+    }
+}
+
+/// One line for the terminal.
+pub fn describe(s: &Summary) -> String {
+    format!(
+        "{} on {}: {:.2} mpg ({:.1} g fuel, {:.0} m), SOC {:.4} -> {:.4} (net battery {:+.3} kWh), tracking {:.2} % \
+         within 2 mph, max speed error {:.3} m/s",
+        s.strategy,
+        s.cycle,
+        s.metrics.mpg,
+        s.metrics.fuel_g,
+        s.metrics.distance_m,
+        s.metrics.soc_initial,
+        s.metrics.soc_final,
+        s.battery_energy_net_kwh,
+        100.0 * s.metrics.time_within_2mph,
+        s.metrics.max_speed_error_mps
+    )
+}

@@ -1,0 +1,65 @@
+//! `hevsim simulate`: one run (learning off) of a plant and the controller on a cycle.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use super::{load_system, run_once, RunRequest, Summary, SystemArgs};
+use crate::bail;
+use crate::error::Result;
+use crate::system::ControllerSetup;
+
+#[derive(Debug, Clone, Args)]
+pub struct SimulateArgs {
+    /// Drive cycle: udds, hwfet, wltc (= wltc_class3b), or a time_s,speed_mps CSV file
+    #[arg(long, default_value = "udds")]
+    pub cycle: String,
+    /// Supervisory strategy
+    #[arg(long, default_value = "qlearning", value_parser = ["qlearning", "ecms"])]
+    pub strategy: String,
+    /// Q table to drive greedily (qlearning); without it, the warm start's initial table
+    #[arg(long, value_name = "FILE.json")]
+    pub qtable: Option<PathBuf>,
+    /// Initial table when no --qtable is given (qlearning)
+    #[arg(long, default_value = "cold", value_parser = ["cold", "ecms", "heuristic"])]
+    pub warm_start: String,
+    /// Output folder (timeseries.csv, summary.json)
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub system: SystemArgs,
+}
+
+pub fn run(args: &SimulateArgs) -> Result<Summary> {
+    if let Some(q) = &args.qtable {
+        if args.strategy != "qlearning" {
+            bail!(
+                "--qtable is for --strategy qlearning, not {}",
+                args.strategy
+            );
+        }
+        if !q.is_file() {
+            bail!("{}: no such Q-table file", q.display());
+        }
+    }
+    let sys = load_system(&args.system)?;
+    run_once(
+        &sys,
+        &RunRequest {
+            cycle: &args.cycle,
+            setup: ControllerSetup {
+                strategy: args.strategy.clone(),
+                warm_start: args.warm_start.clone(),
+                learning: "off".into(),
+                seed: 1,
+                qtable_path: args
+                    .qtable
+                    .as_ref()
+                    .map(|p| p.display().to_string())
+                    .unwrap_or_default(),
+            },
+            qtable: args.qtable.as_deref(),
+            out: &args.out,
+        },
+    )
+}

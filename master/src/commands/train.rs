@@ -1,0 +1,93 @@
+//! `hevsim train`: the paper's learning loop, K seeds in parallel, resumable.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use super::{load_system, SystemArgs};
+use crate::bail;
+use crate::error::Result;
+use crate::training::{self, TrainConfig, TrainOutcome};
+
+#[derive(Debug, Clone, Args)]
+pub struct TrainArgs {
+    /// Drive cycle: udds, hwfet, wltc (= wltc_class3b), or a time_s,speed_mps CSV file
+    #[arg(long, default_value = "udds")]
+    pub cycle: String,
+    /// Q-table initialisation and first iteration
+    #[arg(long, default_value = "cold", value_parser = ["cold", "ecms", "heuristic"])]
+    pub warm_start: String,
+    /// Completed iterations per seed to reach (a resumed training continues up to it)
+    #[arg(long, default_value_t = 5000)]
+    pub iterations: u64,
+    /// Number of seeds (seeds first-seed .. first-seed + K - 1)
+    #[arg(long, default_value_t = 5)]
+    pub seeds: u64,
+    /// First seed
+    #[arg(long, default_value_t = 1)]
+    pub first_seed: u64,
+    /// Parallel threads [default: the available cores]
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Output folder: learning_curve.csv, qtable_seed{k}.json, summary.json. An existing one is resumed.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// No progress output
+    #[arg(long)]
+    pub quiet: bool,
+    #[command(flatten)]
+    pub system: SystemArgs,
+}
+
+pub fn run(args: &TrainArgs) -> Result<TrainOutcome> {
+    if args.seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    let sys = load_system(&args.system)?;
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    training::train(
+        &sys,
+        &TrainConfig {
+            cycle: args.cycle.clone(),
+            warm_start: args.warm_start.clone(),
+            iterations: args.iterations,
+            seeds: (args.first_seed..args.first_seed + args.seeds).collect(),
+            jobs,
+            out: args.out.clone(),
+            quiet: args.quiet,
+        },
+    )
+}
+
+/// The closing report: per seed and the mean over seeds.
+pub fn describe(o: &TrainOutcome) -> String {
+    let mut s = format!(
+        "trained {} iterations on {} ({} warm start), {} episodes in {:.1} s\n",
+        o.iterations, o.cycle, o.warm_start, o.episodes, o.wall_seconds
+    );
+    for r in &o.seeds {
+        s.push_str(&format!(
+            "  seed {}: iteration {}, {} updates, R_tot {:.3}, greedy {}\n",
+            r.seed,
+            r.iterations,
+            r.updates,
+            r.r_tot,
+            match (r.greedy_mpg, r.greedy_soc_final) {
+                (Some(m), Some(soc)) => format!("{m:.2} mpg, final SOC {soc:.4}"),
+                _ => "-".into(),
+            }
+        ));
+    }
+    let mpg: Vec<f64> = o.seeds.iter().filter_map(|r| r.greedy_mpg).collect();
+    if mpg.len() > 1 {
+        let n = mpg.len() as f64;
+        let mean = mpg.iter().sum::<f64>() / n;
+        let sd = (mpg.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        s.push_str(&format!(
+            "  greedy mpg over seeds: {mean:.2} +- {sd:.2} (sd)\n"
+        ));
+    }
+    s
+}

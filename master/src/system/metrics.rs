@@ -1,0 +1,123 @@
+//! What a run is judged by, accumulated at each communication point with no allocation: fuel, distance, SOC,
+//! battery energy and speed tracking.
+
+use hevsim_powertrain::units::{self, MPH_TO_MPS};
+use serde::Serialize;
+
+use super::signals::idx;
+
+/// Tracking tolerance of `time_within_2mph` \[m/s\].
+pub const TRACKING_TOLERANCE_MPS: f64 = 2.0 * MPH_TO_MPS;
+
+/// Running totals of one run.
+#[derive(Debug, Clone, Default)]
+pub struct Accumulator {
+    points: usize,
+    within: usize,
+    max_error: f64,
+    fuel_integrated: f64,
+    energy: f64,
+    distance_trapezoid: f64,
+    prev_speed: f64,
+    soc_initial: f64,
+    soc_final: f64,
+    fuel_mass: Option<f64>,
+    distance: Option<f64>,
+    /// `points` at the last observation that included `fuel_mass` and `distance`.
+    exact_at: usize,
+}
+
+impl Accumulator {
+    /// `has_fuel_mass` / `has_distance`: whether the plant's own `fuel_mass` / `distance` are connected (exact),
+    /// else they are integrated from `fuel_rate` (a mean over the step, so exact too) and `vehicle_speed`
+    /// (trapezoidal).
+    pub fn new(has_fuel_mass: bool, has_distance: bool) -> Accumulator {
+        Accumulator {
+            fuel_mass: has_fuel_mass.then_some(0.0),
+            distance: has_distance.then_some(0.0),
+            ..Accumulator::default()
+        }
+    }
+
+    /// The plant's outputs at communication point k (our units), the reference there and the step `h` that led
+    /// to it (ignored at k = 0). `all`: `values` holds every connected output, not only the controller's inputs.
+    #[inline]
+    pub fn observe(&mut self, k: usize, speed_ref: f64, values: &[f64], h: f64, all: bool) {
+        let v = values[idx::VEHICLE_SPEED];
+        let err = (speed_ref - v).abs();
+        self.points += 1;
+        if err <= TRACKING_TOLERANCE_MPS {
+            self.within += 1;
+        }
+        if err > self.max_error || err.is_nan() {
+            self.max_error = err;
+        }
+        if k == 0 {
+            self.soc_initial = values[idx::SOC];
+        } else {
+            self.fuel_integrated += values[idx::FUEL_RATE] * h;
+            self.energy += values[idx::BATTERY_POWER] * h;
+            self.distance_trapezoid += 0.5 * (self.prev_speed + v) * h;
+        }
+        self.prev_speed = v;
+        self.soc_final = values[idx::SOC];
+        if all {
+            self.exact_at = self.points;
+            if let Some(f) = &mut self.fuel_mass {
+                *f = values[idx::FUEL_MASS];
+            }
+            if let Some(d) = &mut self.distance {
+                *d = values[idx::DISTANCE];
+            }
+        }
+    }
+
+    /// The totals so far.
+    pub fn summary(&self) -> Metrics {
+        // The plant's own totals when they are up to date, else the master's integrals.
+        let exact = self.exact_at == self.points;
+        let fuel_g = self
+            .fuel_mass
+            .filter(|_| exact)
+            .unwrap_or(self.fuel_integrated);
+        let distance_m = self
+            .distance
+            .filter(|_| exact)
+            .unwrap_or(self.distance_trapezoid);
+        Metrics {
+            mpg: units::mpg(distance_m, fuel_g),
+            fuel_g,
+            distance_m,
+            soc_initial: self.soc_initial,
+            soc_final: self.soc_final,
+            battery_energy_net_j: self.energy,
+            max_speed_error_mps: self.max_error,
+            time_within_2mph: if self.points == 0 {
+                0.0
+            } else {
+                self.within as f64 / self.points as f64
+            },
+            points: self.points,
+        }
+    }
+}
+
+/// The outcome of a run (so far).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Metrics {
+    /// Miles per US gallon, fuel only: distance_m / 1609.344 / (fuel_g / 2835) (infinite, written as null, when no
+    /// fuel was burnt). Read it beside `soc_final` and `battery_energy_net_j`.
+    pub mpg: f64,
+    pub fuel_g: f64,
+    pub distance_m: f64,
+    pub soc_initial: f64,
+    pub soc_final: f64,
+    /// Battery terminal energy delivered over the run, `battery_power` integrated \[J\] (positive = discharged).
+    pub battery_energy_net_j: f64,
+    /// Largest |speed_ref - vehicle_speed| at a communication point \[m/s\].
+    pub max_speed_error_mps: f64,
+    /// Fraction of the communication points where |speed_ref - vehicle_speed| <= 2 mph.
+    pub time_within_2mph: f64,
+    /// Communication points observed (steps + 1 for a complete run).
+    pub points: usize,
+}

@@ -1,0 +1,107 @@
+//! Crash-safe Q-table files for training.
+//!
+//! The controller FMU reads and writes the Q-table file named by its `qtable_path` at every run. Training gives it
+//! a working copy, `DIR/.inprogress/qtable_seed<k>.json`, and publishes it as `DIR/qtable_seed<k>.json` (the
+//! committed table) only once an iteration is complete and its learning-curve row is on disk:
+//!
+//! 1. runs of iteration i read and write the working file (the controller writes atomically);
+//! 2. when the controller reports iteration i complete (after fmi2Terminate), the row of i is appended to
+//!    learning_curve.csv and fsynced;
+//! 3. the working file is renamed over the committed one (atomic), and hard-linked back as the next working file.
+//!
+//! So the committed table is always a complete file at an iteration boundary, and learning_curve.csv is never
+//! behind it; at most one row ahead, which a resume drops (rows with an iteration above the committed table's).
+//! A kill at any point loses at most the iteration in progress, and since every run's random draws depend only on
+//! (seed, iteration), redoing it reproduces an uninterrupted training bit for bit.
+
+use std::path::{Path, PathBuf};
+
+use crate::bail;
+use crate::error::{io_error, Result};
+
+/// Folder of the working files, inside the training folder.
+pub const WORK_DIR: &str = ".inprogress";
+
+/// The committed and working Q-table files of one seed.
+#[derive(Debug, Clone)]
+pub struct Checkpoint {
+    pub committed: PathBuf,
+    pub work: PathBuf,
+}
+
+impl Checkpoint {
+    pub fn new(out: &Path, seed: u64) -> Checkpoint {
+        let name = format!("qtable_seed{seed}.json");
+        Checkpoint {
+            committed: out.join(&name),
+            work: out.join(WORK_DIR).join(name),
+        }
+    }
+
+    /// Completed iterations of the committed table (0 when there is none).
+    pub fn committed_iteration(&self) -> Result<u64> {
+        let p = &self.committed;
+        let text = match std::fs::read_to_string(p) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+            Err(e) => return Err(io_error(p, "cannot read the Q-table file", e)),
+        };
+        let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+            crate::Error::new(format!(
+                "{}: not a readable Q-table file ({e}); delete it to restart this seed",
+                p.display()
+            ))
+        })?;
+        if v.get("format").and_then(|f| f.as_str()) != Some("hevsim-qtable") {
+            bail!(
+                "{}: not a hevsim Q-table file (no \"format\": \"hevsim-qtable\")",
+                p.display()
+            );
+        }
+        match v.get("iteration").and_then(|i| i.as_u64()) {
+            Some(i) => Ok(i),
+            None => bail!(
+                "{}: the Q-table file has no integer \"iteration\"",
+                p.display()
+            ),
+        }
+    }
+
+    /// Start (or resume) from the committed table: the working file becomes a copy of it, or disappears when there
+    /// is none (the controller then starts from the warm start).
+    pub fn prepare(&self) -> Result<()> {
+        let dir = self.work.parent().expect("the working file is in a folder");
+        std::fs::create_dir_all(dir).map_err(|e| io_error(dir, "cannot create", e))?;
+        remove_if_exists(&self.work)?;
+        if self.committed.exists() {
+            link_or_copy(&self.committed, &self.work)?;
+        }
+        Ok(())
+    }
+
+    /// Publish the working file as the committed table, then take a new working file from it.
+    pub fn commit(&self) -> Result<()> {
+        std::fs::rename(&self.work, &self.committed)
+            .map_err(|e| io_error(&self.committed, "cannot commit the Q-table file", e))?;
+        link_or_copy(&self.committed, &self.work)
+    }
+}
+
+fn remove_if_exists(p: &Path) -> Result<()> {
+    match std::fs::remove_file(p) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(io_error(p, "cannot remove", e)),
+    }
+}
+
+/// A hard link (no copy: the controller replaces its file by rename, never in place), or a copy where the file
+/// system has no hard links.
+fn link_or_copy(from: &Path, to: &Path) -> Result<()> {
+    if std::fs::hard_link(from, to).is_ok() {
+        return Ok(());
+    }
+    std::fs::copy(from, to)
+        .map(|_| ())
+        .map_err(|e| io_error(to, "cannot copy the Q-table file", e))
+}

@@ -1,0 +1,415 @@
+//! The paper's learning loop (Table 2) driven through the controller FMU's run protocol, one seed per thread.
+//!
+//! One run is one episode. Per seed, the master repeats runs with `learning = train`, `seed = k` and the seed's
+//! working Q-table file ([`checkpoint`]); the controller decides what each run is (`run_kind`: exploration, greedy,
+//! ECMS warm start) from its file and reports after fmi2Terminate `iteration`, `r_tot`, `updates`, `q_updated`.
+//! An iteration is complete when the controller's `iteration` increases: after an exploration run that was not
+//! accepted, or after the greedy run that follows an accepted one. Training stops when `iteration` reaches N.
+//!
+//! Seeds run in parallel on at most `available_parallelism` threads (std::thread::scope), each thread with its own
+//! plant and controller instances of the once-loaded FMUs, reset between episodes.
+
+pub mod checkpoint;
+pub mod curve;
+pub mod progress;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::bail;
+use crate::error::{io_error, Error, Result};
+use crate::paths;
+use crate::system::reference::{self, ReferenceFeed};
+use crate::system::{run_kind, ControllerSetup, Episode, LoadedSystem, System, STEP};
+use checkpoint::Checkpoint;
+use curve::{CurveWriter, Greedy, Row};
+use progress::Progress;
+
+/// What to train.
+#[derive(Debug, Clone)]
+pub struct TrainConfig {
+    /// Built-in cycle name or CSV path.
+    pub cycle: String,
+    /// `cold`, `ecms` or `heuristic`.
+    pub warm_start: String,
+    /// Target number of completed iterations per seed.
+    pub iterations: u64,
+    pub seeds: Vec<u64>,
+    /// Threads (at most the number of seeds).
+    pub jobs: usize,
+    pub out: PathBuf,
+    /// No progress output.
+    pub quiet: bool,
+}
+
+/// Where a seed ended.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SeedResult {
+    pub seed: u64,
+    pub iterations: u64,
+    pub updates: u64,
+    pub r_tot: f64,
+    /// Of the last greedy run.
+    pub greedy_mpg: Option<f64>,
+    pub greedy_fuel_g: Option<f64>,
+    pub greedy_soc_final: Option<f64>,
+    pub greedy_battery_energy_j: Option<f64>,
+    /// Episodes run in this invocation.
+    pub episodes: u64,
+    /// Wall time of their step loops \[s\] (the rest: reset, initialisation, the Q-table file, the curve).
+    pub loop_seconds: f64,
+}
+
+/// The result of `train`.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainOutcome {
+    pub cycle: String,
+    pub warm_start: String,
+    pub iterations: u64,
+    pub seeds: Vec<SeedResult>,
+    pub wall_seconds: f64,
+    pub episodes: u64,
+    /// Sum over seeds of the step loops' wall time \[s\].
+    pub loop_seconds: f64,
+}
+
+/// DIR/training.json: what the folder was trained with, so that a resume cannot mix experiments.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Manifest {
+    format: String,
+    cycle: String,
+    warm_start: String,
+}
+
+const MANIFEST_FORMAT: &str = "hevsim-training";
+
+fn check_manifest(out: &Path, cfg: &TrainConfig) -> Result<()> {
+    let path = out.join("training.json");
+    let ours = Manifest {
+        format: MANIFEST_FORMAT.into(),
+        cycle: cfg.cycle.clone(),
+        warm_start: cfg.warm_start.clone(),
+    };
+    match std::fs::read_to_string(&path) {
+        Ok(text) => {
+            let theirs: Manifest = serde_json::from_str(&text).map_err(|e| {
+                Error::new(format!(
+                    "{}: not a hevsim training manifest: {e}",
+                    path.display()
+                ))
+            })?;
+            if theirs.cycle != ours.cycle {
+                bail!(
+                    "{}: this folder was trained on cycle {:?}, not {:?}; use another --out to start a new training",
+                    out.display(),
+                    theirs.cycle,
+                    ours.cycle
+                );
+            }
+            if theirs.warm_start != ours.warm_start {
+                bail!(
+                    "{}: this folder was trained with --warm-start {}, not {}; use another --out to start a new \
+                     training",
+                    out.display(),
+                    theirs.warm_start,
+                    ours.warm_start
+                );
+            }
+            Ok(())
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            crate::commands::write_json(&path, &ours)
+        }
+        Err(e) => Err(io_error(&path, "cannot read", e)),
+    }
+}
+
+/// Per-seed state carried between runs.
+struct SeedState {
+    seed: u64,
+    checkpoint: Checkpoint,
+    iteration: u64,
+    greedy: Option<Greedy>,
+    updates: u64,
+    r_tot: f64,
+    episodes: u64,
+    loop_seconds: f64,
+}
+
+fn greedy_of(ep: &Episode) -> Greedy {
+    Greedy {
+        mpg: ep.metrics.mpg,
+        fuel_g: ep.metrics.fuel_g,
+        soc_final: ep.metrics.soc_final,
+        battery_energy_j: ep.metrics.battery_energy_net_j,
+    }
+}
+
+struct Shared<'a> {
+    cfg: &'a TrainConfig,
+    feed: &'a ReferenceFeed,
+    curve: Mutex<CurveWriter>,
+    progress: Progress,
+    cancel: AtomicBool,
+}
+
+/// Train one seed to `cfg.iterations` on `system`.
+fn train_seed(system: &mut System, st: &mut SeedState, sh: &Shared) -> Result<()> {
+    let cfg = sh.cfg;
+    if st.iteration >= cfg.iterations {
+        return Ok(());
+    }
+    st.checkpoint.prepare()?;
+    let setup = ControllerSetup {
+        strategy: "qlearning".into(),
+        warm_start: cfg.warm_start.clone(),
+        learning: "train".into(),
+        seed: i32::try_from(st.seed).map_err(|_| {
+            Error::new(format!(
+                "seed {} does not fit the controller's Integer",
+                st.seed
+            ))
+        })?,
+        qtable_path: std::path::absolute(&st.checkpoint.work)
+            .unwrap_or_else(|_| st.checkpoint.work.clone())
+            .display()
+            .to_string(),
+    };
+    let mut exploration: Option<(f64, bool)> = None;
+    loop {
+        if sh.cancel.load(Ordering::Relaxed) {
+            bail!("seed {}: stopped because another seed failed", st.seed);
+        }
+        let ep = system.run_episode(sh.feed, &setup, None).map_err(|f| {
+            f.error.context(format!(
+                "training seed {}, iteration {}",
+                st.seed,
+                st.iteration + 1
+            ))
+        })?;
+        st.episodes += 1;
+        st.loop_seconds += ep.loop_seconds;
+        let r = ep.report;
+        if r.iteration_before as u64 != st.iteration {
+            bail!(
+                "seed {}: the controller's Q-table file {} holds iteration {}, the master expected {}",
+                st.seed,
+                st.checkpoint.work.display(),
+                r.iteration_before,
+                st.iteration
+            );
+        }
+        match r.run_kind {
+            run_kind::EXPLORATION | run_kind::ECMS_WARM_START => {
+                exploration = Some((r.episode_return, r.q_updated));
+            }
+            run_kind::GREEDY => st.greedy = Some(greedy_of(&ep)),
+            k => bail!(
+                "seed {}: the controller ran a {} run (run_kind {k}) while training",
+                st.seed,
+                run_kind::name(k)
+            ),
+        }
+        st.updates = r.updates as u64;
+        st.r_tot = r.r_tot;
+        if r.iteration as u64 > st.iteration {
+            let Some((ret, accepted)) = exploration.take() else {
+                bail!(
+                    "seed {}: iteration {} completed without an exploration run",
+                    st.seed,
+                    r.iteration
+                );
+            };
+            st.iteration = r.iteration as u64;
+            let row = Row {
+                iteration: st.iteration,
+                seed: st.seed,
+                exploration_return: ret,
+                accepted,
+                greedy_return: r.r_tot,
+                greedy: st.greedy,
+                updates: st.updates,
+            };
+            sh.curve
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .append(&row)?;
+            st.checkpoint.commit()?;
+            sh.progress.inc(|| {
+                format!(
+                    "seed {}: greedy {}",
+                    st.seed,
+                    st.greedy.map_or("-".to_string(), |g| format!(
+                        "{:.2} mpg, SOC {:.3}",
+                        g.mpg, g.soc_final
+                    ))
+                )
+            });
+            if st.iteration >= cfg.iterations {
+                return Ok(());
+            }
+        }
+    }
+}
+
+/// Train (or resume training) every seed of `cfg` into `cfg.out`.
+pub fn train(sys: &LoadedSystem, cfg: &TrainConfig) -> Result<TrainOutcome> {
+    let t_start = Instant::now();
+    if cfg.seeds.is_empty() {
+        bail!("no seeds to train");
+    }
+    let cycle = reference::load_cycle(&cfg.cycle)?;
+    let feed = ReferenceFeed::new(&cycle, STEP)?;
+    paths::output_dir(&cfg.out)?;
+    // One training per folder at a time; the lock goes with the process, also when it is killed.
+    let lock_path = cfg.out.join(".lock");
+    let lock = std::fs::File::create(&lock_path)
+        .map_err(|e| io_error(&lock_path, "cannot create the lock file", e))?;
+    if lock.try_lock().is_err() {
+        bail!(
+            "{}: another hevsim train is running in this folder",
+            cfg.out.display()
+        );
+    }
+    check_manifest(&cfg.out, cfg)?;
+
+    // Committed iterations of every seed, then the learning curve cut back to them.
+    let curve_path = cfg.out.join("learning_curve.csv");
+    let mut rows = curve::read(&curve_path)?;
+    let mut committed: BTreeMap<u64, u64> = BTreeMap::new();
+    for &s in cfg.seeds.iter().chain(rows.iter().map(|r| &r.seed)) {
+        if let std::collections::btree_map::Entry::Vacant(e) = committed.entry(s) {
+            e.insert(Checkpoint::new(&cfg.out, s).committed_iteration()?);
+        }
+    }
+    let mut seen = std::collections::BTreeSet::new();
+    rows.retain(|r| r.iteration <= committed[&r.seed] && seen.insert((r.seed, r.iteration)));
+    rows.sort_by_key(|r| (r.seed, r.iteration));
+    curve::rewrite(&curve_path, &rows)?;
+
+    let mut states: Vec<SeedState> = cfg
+        .seeds
+        .iter()
+        .map(|&seed| {
+            let last = rows.iter().rev().find(|r| r.seed == seed);
+            let iteration = committed[&seed];
+            if iteration > 0 && last.map(|r| r.iteration) != Some(iteration) {
+                eprintln!(
+                    "hevsim train: warning: seed {seed}: learning_curve.csv lacks rows up to iteration {iteration} of \
+                     {}; continuing without them",
+                    Checkpoint::new(&cfg.out, seed).committed.display()
+                );
+            }
+            SeedState {
+                seed,
+                checkpoint: Checkpoint::new(&cfg.out, seed),
+                iteration,
+                greedy: last.and_then(|r| r.greedy),
+                updates: last.map_or(0, |r| r.updates),
+                r_tot: last.map_or(0.0, |r| r.greedy_return),
+                episodes: 0,
+                loop_seconds: 0.0,
+            }
+        })
+        .collect();
+
+    let total = cfg.iterations * cfg.seeds.len() as u64;
+    let done: u64 = states.iter().map(|s| s.iteration.min(cfg.iterations)).sum();
+    let shared = Shared {
+        cfg,
+        feed: &feed,
+        curve: Mutex::new(CurveWriter::open(&curve_path)?),
+        progress: Progress::new(total, done, cfg.quiet),
+        cancel: AtomicBool::new(false),
+    };
+    let threads = cfg
+        .jobs
+        .max(1)
+        .min(cfg.seeds.len())
+        .min(std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let slots: Vec<Mutex<&mut SeedState>> = states.iter_mut().map(Mutex::new).collect();
+    let next = AtomicUsize::new(0);
+    let errors: Mutex<Vec<Error>> = Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for w in 0..threads {
+            let (shared, slots, next, errors) = (&shared, &slots, &next, &errors);
+            scope.spawn(move || {
+                let mut system = None;
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    if i >= slots.len() || shared.cancel.load(Ordering::Relaxed) {
+                        return;
+                    }
+                    let mut st = slots[i].lock().unwrap_or_else(|p| p.into_inner());
+                    if st.iteration >= cfg.iterations {
+                        continue;
+                    }
+                    if system.is_none() {
+                        match sys.instantiate(&format!("-{w}")) {
+                            Ok(s) => system = Some(s),
+                            Err(e) => {
+                                shared.cancel.store(true, Ordering::Relaxed);
+                                errors.lock().unwrap_or_else(|p| p.into_inner()).push(e);
+                                return;
+                            }
+                        }
+                    }
+                    let s = system.as_mut().expect("instantiated above");
+                    if let Err(e) = train_seed(s, &mut st, shared) {
+                        shared.cancel.store(true, Ordering::Relaxed);
+                        errors.lock().unwrap_or_else(|p| p.into_inner()).push(e);
+                        return;
+                    }
+                }
+            });
+        }
+    });
+    shared.progress.finish();
+    drop(slots);
+    let errors = errors.into_inner().unwrap_or_else(|p| p.into_inner());
+    // The first error is the cause; the others say they stopped because of it.
+    if let Some(e) = errors
+        .iter()
+        .find(|e| !e.message().contains("stopped because another seed failed"))
+        .or(errors.first())
+    {
+        return Err(e.clone());
+    }
+    drop(shared);
+    let mut rows = curve::read(&curve_path)?;
+    rows.sort_by_key(|r| (r.seed, r.iteration));
+    curve::rewrite(&curve_path, &rows)?;
+    let _ = std::fs::remove_dir_all(cfg.out.join(checkpoint::WORK_DIR));
+    let seeds: Vec<SeedResult> = states
+        .iter()
+        .map(|s| SeedResult {
+            seed: s.seed,
+            iterations: s.iteration,
+            updates: s.updates,
+            r_tot: s.r_tot,
+            greedy_mpg: s.greedy.map(|g| g.mpg),
+            greedy_fuel_g: s.greedy.map(|g| g.fuel_g),
+            greedy_soc_final: s.greedy.map(|g| g.soc_final),
+            greedy_battery_energy_j: s.greedy.map(|g| g.battery_energy_j),
+            episodes: s.episodes,
+            loop_seconds: s.loop_seconds,
+        })
+        .collect();
+    let outcome = TrainOutcome {
+        cycle: cfg.cycle.clone(),
+        warm_start: cfg.warm_start.clone(),
+        iterations: cfg.iterations,
+        episodes: seeds.iter().map(|s| s.episodes).sum(),
+        loop_seconds: seeds.iter().map(|s| s.loop_seconds).sum(),
+        seeds,
+        wall_seconds: t_start.elapsed().as_secs_f64(),
+    };
+    crate::commands::write_json(&cfg.out.join("summary.json"), &outcome)?;
+    drop(lock);
+    Ok(outcome)
+}

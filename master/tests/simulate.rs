@@ -1,0 +1,260 @@
+//! End-to-end `hevsim simulate` and `hevsim evaluate` on our FMUs, and the master's step loop through the library.
+
+mod support;
+
+use std::alloc::{GlobalAlloc, Layout, System as SystemAlloc};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use hevsim::system::reference::{self, ReferenceFeed};
+use hevsim::system::{ControllerSetup, LoadedSystem, SystemSpec, STEP};
+use support::*;
+
+struct Counting;
+static COUNTING: AtomicBool = AtomicBool::new(false);
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        SystemAlloc.alloc(layout)
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        SystemAlloc.dealloc(ptr, layout)
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        SystemAlloc.realloc(ptr, layout, new_size)
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn simulate_ecms_on_udds() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ecms");
+    hevsim_ok(&[
+        "simulate",
+        "--cycle",
+        "udds",
+        "--strategy",
+        "ecms",
+        "--out",
+        s(&out),
+    ]);
+    let sm = read_json(&out.join("summary.json"));
+    assert_eq!(sm["completed"], true, "{sm}");
+    assert_eq!(sm["steps"], 1369);
+    assert_eq!(sm["strategy"], "ecms");
+    assert_eq!(sm["run_kind"], "ecms");
+    assert_eq!(sm["reference_feeding"], "input_derivatives");
+    let f = |k: &str| {
+        sm[k]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{k} missing in {sm}"))
+    };
+    let cycle = hevsim_powertrain::DriveCycle::builtin("udds").unwrap();
+    assert!(
+        (f("distance_m") / cycle.distance() - 1.0).abs() < 0.01,
+        "{sm}"
+    );
+    assert!(f("fuel_g") > 100.0 && f("fuel_g") < 2000.0, "{sm}");
+    let mpg = f("distance_m") / 1609.344 / (f("fuel_g") / 2835.0);
+    assert!(
+        (f("mpg") - mpg).abs() < 1e-9 * mpg,
+        "mpg = distance / fuel: {sm}"
+    );
+    assert!(f("mpg") > 10.0 && f("mpg") < 150.0, "{sm}");
+    assert_eq!(f("soc_initial"), 0.6);
+    assert!(f("soc_final") > 0.3 && f("soc_final") < 0.9, "{sm}");
+    assert!(f("battery_energy_net_j").is_finite());
+    assert!(f("max_speed_error_mps") < 2.0 * 0.44704, "{sm}");
+    assert!(f("time_within_2mph") > 0.99, "{sm}");
+
+    let (h, rows) = read_csv(&out.join("timeseries.csv"));
+    assert_eq!(
+        rows.len(),
+        1370,
+        "one row per communication point including t = 0"
+    );
+    assert_eq!(&h[..3], ["time", "speed_ref", "vehicle_speed"]);
+    for name in [
+        "torque_demand",
+        "soc",
+        "fuel_rate",
+        "battery_power",
+        "engine_torque",
+        "engine_speed",
+        "em_torque",
+        "em_speed",
+        "gear",
+        "fuel_mass",
+        "distance",
+        "em_torque_cmd",
+        "reward",
+        "episode_return",
+    ] {
+        assert!(h.iter().any(|c| c == name), "{name} missing from {h:?}");
+    }
+    let time = column(&h, &rows, "time");
+    assert_eq!(time[0], 0.0);
+    assert!(time.windows(2).all(|w| w[1] - w[0] == 1.0));
+    let fuel = column(&h, &rows, "fuel_mass");
+    assert_eq!(*fuel.last().unwrap(), f("fuel_g"));
+    // The last row carries the episode's final return (after the controller closed the last transition).
+    assert_eq!(
+        *column(&h, &rows, "episode_return").last().unwrap(),
+        f("episode_return")
+    );
+    // The reference column is the cycle.
+    let r = column(&h, &rows, "speed_ref");
+    for (k, v) in r.iter().enumerate() {
+        assert_eq!(*v, cycle.speed_at(k as f64));
+    }
+}
+
+#[test]
+fn simulate_qlearning_without_table_and_errors_on_flags() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("q");
+    hevsim_ok(&["simulate", "--cycle", "hwfet", "--out", s(&out)]);
+    let sm = read_json(&out.join("summary.json"));
+    assert_eq!(sm["run_kind"], "evaluation");
+    assert_eq!(sm["cycle"], "hwfet");
+    assert_eq!(sm["qtable_iteration"], 0);
+    let e = hevsim_err(&[
+        "simulate",
+        "--qtable",
+        "/nonexistent/q.json",
+        "--out",
+        s(&out),
+    ]);
+    assert!(
+        e.contains("/nonexistent/q.json") && e.contains("no such Q-table file"),
+        "{e}"
+    );
+    let e = hevsim_err(&[
+        "simulate",
+        "--set",
+        "controller.strategy=ecms",
+        "--out",
+        s(&out),
+    ]);
+    assert!(e.contains("--strategy"), "{e}");
+    let e = hevsim_err(&["simulate", "--set", "plant.mas=1500", "--out", s(&out)]);
+    assert!(e.contains("\"mas\"") && e.contains("\"mass\""), "{e}");
+    let e = hevsim_err(&["simulate", "--set", "plant.mass=heavy", "--out", s(&out)]);
+    assert!(e.contains("\"heavy\" is not a finite number"), "{e}");
+}
+
+#[test]
+fn plant_parameters_reach_the_plant() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    hevsim_ok(&["simulate", "--cycle", "hwfet", "--out", s(&a)]);
+    hevsim_ok(&[
+        "simulate",
+        "--cycle",
+        "hwfet",
+        "--set",
+        "plant.soc_init=0.7",
+        "--out",
+        s(&b),
+    ]);
+    assert_eq!(read_json(&b.join("summary.json"))["soc_initial"], 0.7);
+    assert_eq!(read_json(&a.join("summary.json"))["soc_initial"], 0.6);
+}
+
+#[test]
+fn evaluate_a_trained_table_on_another_cycle() {
+    let dir = tempfile::tempdir().unwrap();
+    let train = dir.path().join("train");
+    hevsim_ok(&[
+        "train",
+        "--iterations",
+        "2",
+        "--seeds",
+        "1",
+        "--out",
+        s(&train),
+        "--quiet",
+    ]);
+    let q = train.join("qtable_seed1.json");
+    let before = std::fs::read(&q).unwrap();
+    let out = dir.path().join("eval");
+    hevsim_ok(&[
+        "evaluate",
+        "--qtable",
+        s(&q),
+        "--cycle",
+        "wltc",
+        "--out",
+        s(&out),
+    ]);
+    let sm = read_json(&out.join("summary.json"));
+    assert_eq!(sm["completed"], true);
+    assert_eq!(sm["run_kind"], "evaluation");
+    assert_eq!(sm["cycle"], "wltc");
+    assert_eq!(sm["qtable_iteration"], 2);
+    assert_eq!(sm["steps"], 1800);
+    assert!(sm["time_within_2mph"].as_f64().unwrap() > 0.95, "{sm}");
+    assert_eq!(
+        std::fs::read(&q).unwrap(),
+        before,
+        "learning off: the table is not written"
+    );
+    let e = hevsim_err(&[
+        "evaluate",
+        "--qtable",
+        s(&dir.path().join("none.json")),
+        "--out",
+        s(&out),
+    ]);
+    assert!(e.contains("none.json"), "{e}");
+}
+
+/// The step loop allocates nothing: a whole episode allocates the same on a 20 s cycle as on UDDS.
+#[test]
+fn episode_allocations_do_not_grow_with_steps() {
+    let sys = LoadedSystem::load(&SystemSpec {
+        plant: plant_fmu(),
+        controller: controller_fmu(),
+        ..SystemSpec::default()
+    })
+    .unwrap();
+    let mut system = sys.instantiate("").unwrap();
+    let setup = ControllerSetup {
+        strategy: "qlearning".into(),
+        warm_start: "cold".into(),
+        learning: "off".into(),
+        seed: 1,
+        qtable_path: String::new(),
+    };
+    let short =
+        hevsim_powertrain::DriveCycle::from_csv_str("short", "time_s,speed_mps\n0,0\n10,5\n20,0\n")
+            .unwrap();
+    let feeds = [
+        ReferenceFeed::new(&short, STEP).unwrap(),
+        ReferenceFeed::new(&reference::load_cycle("udds").unwrap(), STEP).unwrap(),
+    ];
+    let mut counts = Vec::new();
+    for feed in &feeds {
+        system.run_episode(feed, &setup, None).unwrap(); // warm-up
+        ALLOCS.store(0, Ordering::SeqCst);
+        COUNTING.store(true, Ordering::SeqCst);
+        let ep = system.run_episode(feed, &setup, None).unwrap();
+        COUNTING.store(false, Ordering::SeqCst);
+        assert_eq!(ep.steps, feed.steps);
+        counts.push(ALLOCS.load(Ordering::SeqCst));
+    }
+    assert_eq!(
+        counts[0], counts[1],
+        "allocations per episode: 20 steps {} vs 1369 steps {}",
+        counts[0], counts[1]
+    );
+}
