@@ -11,7 +11,53 @@
 //! are the midpoints `(b_k + b_{k+1}) / 2`, computed for speed in mph and then converted with one multiplication by
 //! [`MPH_TO_MPS`], so an input of exactly `8.0 * MPH_TO_MPS` m/s is at the edge and goes up. Values below the first
 //! bin (negative speed, braking torque demand) take the first bin; values above the last bin take the last; NaN takes
-//! the first bin (the controller rejects NaN observations before they get here).
+//! the first bin (the controller rejects NaN observations before they get here). The optional SOC bins
+//! ([`QConfig::soc_bins`], fractions of 1) follow the same rule.
+//!
+//! # State index
+//!
+//! `state = (speed_bin * n_torque_bins + torque_bin) * n_soc_bins + soc_bin`, where `n_soc_bins` is 1 (and
+//! `soc_bin` 0) when `soc_bins` is empty: without SOC bins this is the paper's `speed_bin * n_torque_bins +
+//! torque_bin`.
+//!
+//! # Learning configurations
+//!
+//! Two presets, selected by name ([`QConfig::named`]; the controller FMU's `learning_config` parameter and
+//! `hevsim train` / `reproduce`):
+//!
+//! - **`paper`** — Table 2 taken literally: 25 states (speed {0,16,32,48,64} mph x torque demand {0,...,400} N.m),
+//!   20 actions evenly spaced from -100 to 250 N.m (default 65.8 N.m), reward `R = 1 - (m_ice + m_bat) dt` \[kg\],
+//!   constant alpha 0.1, gamma 1, constant epsilon 0.1, and the experience evaluation of Table 2 (an exploration
+//!   updates Q only if its return beats R_tot, the return of the last greedy run). On a deterministic plant an
+//!   epsilon-greedy exploration almost never beats the greedy return, so after its first iteration this
+//!   configuration stops learning (issue 8; SPEC section 2 asks to implement and measure it anyway).
+//! - **`learning`** — a configuration that keeps learning, with the same warm starts:
+//!   - states: the paper's 25 (no SOC bins);
+//!   - actions: 36 EM torques from -100 to 250 N.m in 10 N.m steps (0 N.m included, index 10 is the default);
+//!   - reward \[kg\]: `R = 0.020 - (m_ice + m_bat) dt + 3e-5 v(t+1) dt` (the paper's S = 3, eta = 0.95; `v(t+1)` the
+//!     vehicle speed at the end of the step \[m/s\]; the credit is 30 g per km driven);
+//!   - gamma 0.9; alpha = max(1/n(s,a), 0.02) with per-cell visit counts n (stored in the Q-table file);
+//!   - epsilon = max(0.02, 0.2 * 0.5^((i-1)/100)) in iteration i;
+//!   - no experience filter: every exploration run updates Q in order (Table 2 lines 19-21) and completes its
+//!     iteration; there are no greedy criterion runs (R_tot is the last run's return, for information only);
+//!   - warm starts: `cold` Q = 0, n = 0; `heuristic` the paper's rule cells (speed < 20 mph, torque demand > 50
+//!     N.m, EM torque >= 200 N.m: 48 cells) set to offset / (1 - gamma) = 0.2 with n = 0, so the first real visit
+//!     replaces them, and iteration 1 acts greedily on them; `ecms` iteration 1 is driven by ECMS on the 36 actions
+//!     and, at each step, every action the model reports feasible (and meeting the demand, if any does) moves
+//!     Q(s,a) towards `r_model / (1 - gamma)` as a running mean over the visit counts (no TD update from that run).
+//!
+//!   Measured (UDDS, no FMI: `Controller` and `Plant` called directly; after every iteration the greedy policy of
+//!   the table is run once and its SOC-corrected economy taken at eta_eq = 0.30; "final" = mean of the last 10;
+//!   5 seeds x 1000 iterations): final 54.8 mpg cold, 54.4 heuristic, 55.5 ecms (seed spread about +-1.5); mean
+//!   over the first 100 iterations 50.3 (cold) < 52.4 (heuristic) < 54.7 (ecms); within 1 % of the final value
+//!   after about 220 iterations from cold, after 1 with either warm start. The research run that designed it
+//!   (scratch code, same protocol) found 57.5 / 57.6 / 58.3, 52.8 < 55.0 < 57.7, and 220 vs about 2 iterations.
+//!   Tables learned on UDDS generalise poorly: 40-43 mpg on HWFET. For comparison, on the same bench the `paper`
+//!   configuration freezes after its first accepted update at 56.9 (cold and heuristic, draining the battery to
+//!   SOC 0.37-0.40) and 44.0 (ecms), and the ECMS baseline gives 56.1 (UDDS) and 50.7 (HWFET).
+//!
+//! Every field stays overridable; the new fields default to the paper's behaviour, so files written before they
+//! existed load as `paper` tables.
 
 use serde::{Deserialize, Serialize};
 
@@ -43,6 +89,44 @@ impl Default for HeuristicRule {
     }
 }
 
+/// How the learning rate of a Q update is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum AlphaSchedule {
+    /// alpha = [`QConfig::alpha`] for every update (the paper).
+    #[default]
+    Constant,
+    /// alpha = max(1 / n(s,a), `min`), n(s,a) the number of updates of the cell including this one (per-cell visit
+    /// counts, kept in the Q-table file). The first update of a cell replaces its value.
+    VisitCount { min: f64 },
+}
+
+/// What decides whether an exploration run updates Q.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ExperienceFilter {
+    /// Table 2: the run updates Q only if its return is strictly greater than R_tot, and then a greedy run sets
+    /// R_tot.
+    #[default]
+    PaperGreedy,
+    /// Every exploration run updates Q and completes its iteration; no greedy runs.
+    None,
+}
+
+/// What the ECMS-driven first iteration of the ECMS warm start teaches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum EcmsWarm {
+    /// Its experience (transitions) updates Q like any exploration run (the paper).
+    #[default]
+    Experience,
+    /// At each step, every action the model reports feasible (and meeting the demand, if any does) moves Q(s,a)
+    /// towards `r_model / (1 - gamma)` (the return of receiving the model's reward forever), as a running mean
+    /// with the visit counts; the run's transitions are not used. Needs gamma < 1 (checked by the controller when
+    /// it trains with the ECMS warm start).
+    ModelAllActions,
+}
+
 /// A complete learning configuration. Defaults ([`QConfig::paper`]) are the paper's Table 2 and Section IV values.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct QConfig {
@@ -52,16 +136,37 @@ pub struct QConfig {
     pub speed_bins_mph: Vec<f64>,
     /// Torque-demand bin values \[N.m\], strictly increasing.
     pub torque_bins_nm: Vec<f64>,
+    /// Optional third state dimension: battery SOC bin values \[1\], strictly increasing; empty (the default, the
+    /// paper) for none. See the module documentation for the state index.
+    #[serde(default)]
+    pub soc_bins: Vec<f64>,
     /// Action set: EM torque commands \[N.m\], strictly increasing.
     pub actions_nm: Vec<f64>,
     /// Index of the action that wins ties in the greedy argmax (see [`crate::qtable::QTable::greedy`]).
     pub default_action: usize,
-    /// Learning rate alpha, in [0, 1].
+    /// Learning rate alpha, in [0, 1] (with [`AlphaSchedule::VisitCount`] it is not used; presets set it to the
+    /// schedule's floor).
     pub alpha: f64,
+    /// How alpha is chosen per update (default constant, the paper).
+    #[serde(default)]
+    pub alpha_schedule: AlphaSchedule,
     /// Discount factor gamma, in [0, 1].
     pub gamma: f64,
-    /// Exploration rate epsilon of the exploration runs, in [0, 1].
+    /// Exploration rate epsilon of the exploration runs, in [0, 1]; with a half-life, the rate of iteration 1.
     pub epsilon: f64,
+    /// Floor of the decaying epsilon, in [0, 1] (unused without a half-life).
+    #[serde(default)]
+    pub epsilon_min: f64,
+    /// Half-life of epsilon in iterations: epsilon_i = max(epsilon_min, epsilon * 0.5^((i-1)/half_life)); `None`
+    /// (the paper): constant epsilon.
+    #[serde(default)]
+    pub epsilon_half_life: Option<f64>,
+    /// Which exploration runs update Q (default: Table 2's experience evaluation).
+    #[serde(default)]
+    pub experience_filter: ExperienceFilter,
+    /// What the ECMS warm start's first iteration teaches (default: its experience, the paper).
+    #[serde(default)]
+    pub ecms_warm: EcmsWarm,
     /// Reward and equivalence-factor constants.
     pub reward: RewardParams,
     /// The heuristic warm-start table.
@@ -88,7 +193,7 @@ pub fn evenly_spaced(lo: f64, hi: f64, n: usize) -> Vec<f64> {
 
 impl QConfig {
     /// Names accepted by [`QConfig::named`]. New presets are added here and in `named`.
-    pub const PRESETS: &'static [&'static str] = &["paper"];
+    pub const PRESETS: &'static [&'static str] = &["paper", "learning"];
 
     /// The paper, literally (Table 2, Section III and IV): speed bins {0,16,32,48,64} mph, torque-demand bins
     /// {0,100,200,300,400} N.m, 20 EM torques evenly spaced from -100 to 250 N.m, default action 9 (65.79 N.m),
@@ -99,12 +204,52 @@ impl QConfig {
             speed_bins_mph: vec![0.0, 16.0, 32.0, 48.0, 64.0],
             torque_bins_nm: vec![0.0, 100.0, 200.0, 300.0, 400.0],
             actions_nm: evenly_spaced(-100.0, 250.0, 20),
+            soc_bins: Vec::new(),
             default_action: 9,
             alpha: 0.1,
+            alpha_schedule: AlphaSchedule::Constant,
             gamma: 1.0,
             epsilon: 0.1,
+            epsilon_min: 0.0,
+            epsilon_half_life: None,
+            experience_filter: ExperienceFilter::PaperGreedy,
+            ecms_warm: EcmsWarm::Experience,
             reward: RewardParams::default(),
             heuristic: HeuristicRule::default(),
+        }
+    }
+
+    /// The `learning` preset (see the module documentation, "Learning configurations"): the paper's 25 states,
+    /// 36 actions -100, -90, ..., 250 N.m (default action 10 = 0 N.m), reward offset 0.020 kg and distance credit
+    /// 3e-5 kg/m, gamma 0.9, alpha = max(1/n, 0.02), epsilon = max(0.02, 0.2 * 0.5^((i-1)/100)), no experience
+    /// filter, heuristic value offset / (1 - gamma) = 0.2, ECMS warm start on model values of all feasible actions.
+    pub fn learning() -> Self {
+        let offset = 0.020;
+        let gamma = 0.9;
+        QConfig {
+            name: "learning".to_string(),
+            speed_bins_mph: vec![0.0, 16.0, 32.0, 48.0, 64.0],
+            torque_bins_nm: vec![0.0, 100.0, 200.0, 300.0, 400.0],
+            soc_bins: Vec::new(),
+            actions_nm: (0..36).map(|k| -100.0 + 10.0 * k as f64).collect(),
+            default_action: 10,
+            alpha: 0.02,
+            alpha_schedule: AlphaSchedule::VisitCount { min: 0.02 },
+            gamma,
+            epsilon: 0.2,
+            epsilon_min: 0.02,
+            epsilon_half_life: Some(100.0),
+            experience_filter: ExperienceFilter::None,
+            ecms_warm: EcmsWarm::ModelAllActions,
+            reward: RewardParams {
+                offset,
+                distance_credit_kg_per_m: 3e-5,
+                ..RewardParams::default()
+            },
+            heuristic: HeuristicRule {
+                value: 0.2,
+                ..HeuristicRule::default()
+            },
         }
     }
 
@@ -112,6 +257,7 @@ impl QConfig {
     pub fn named(name: &str) -> Result<Self, ControlError> {
         match name {
             "paper" => Ok(QConfig::paper()),
+            "learning" => Ok(QConfig::learning()),
             _ => Err(ControlError::setting(
                 "config",
                 name,
@@ -131,27 +277,59 @@ impl QConfig {
         self.torque_bins_nm.len()
     }
 
-    /// Number of states: speed bins x torque-demand bins.
+    /// Number of SOC bins of the state index: `soc_bins.len()`, or 1 when there are none.
+    pub fn n_soc_bins(&self) -> usize {
+        self.soc_bins.len().max(1)
+    }
+
+    /// Number of states: speed bins x torque-demand bins (x SOC bins, if any).
     pub fn n_states(&self) -> usize {
-        self.n_speed_bins() * self.n_torque_bins()
+        self.n_speed_bins() * self.n_torque_bins() * self.n_soc_bins()
     }
 
     pub fn n_actions(&self) -> usize {
         self.actions_nm.len()
     }
 
-    /// State index of a (speed bin, torque bin) pair: `speed_bin * n_torque_bins + torque_bin`.
+    /// State index of a (speed bin, torque bin) pair in SOC bin 0: `speed_bin * n_torque_bins + torque_bin` without
+    /// SOC bins. See [`QConfig::state_index_soc`].
     pub fn state_index(&self, speed_bin: usize, torque_bin: usize) -> usize {
-        speed_bin * self.n_torque_bins() + torque_bin
+        self.state_index_soc(speed_bin, torque_bin, 0)
+    }
+
+    /// State index `(speed_bin * n_torque_bins + torque_bin) * n_soc_bins + soc_bin`.
+    pub fn state_index_soc(&self, speed_bin: usize, torque_bin: usize, soc_bin: usize) -> usize {
+        (speed_bin * self.n_torque_bins() + torque_bin) * self.n_soc_bins() + soc_bin
     }
 
     /// (speed bin value \[mph\], torque bin value \[N.m\]) of a state index.
     pub fn state_values(&self, state: usize) -> (f64, f64) {
         let nt = self.n_torque_bins().max(1);
-        (
-            self.speed_bins_mph[state / nt],
-            self.torque_bins_nm[state % nt],
-        )
+        let st = state / self.n_soc_bins();
+        (self.speed_bins_mph[st / nt], self.torque_bins_nm[st % nt])
+    }
+
+    /// SOC bin value of a state index; `None` without SOC bins.
+    pub fn state_soc(&self, state: usize) -> Option<f64> {
+        (!self.soc_bins.is_empty()).then(|| self.soc_bins[state % self.soc_bins.len()])
+    }
+
+    /// Epsilon of the exploration runs of iteration `iteration` (1-based): `epsilon` without a half-life, else
+    /// `max(epsilon_min, epsilon * 0.5^((iteration - 1) / half_life))`.
+    pub fn epsilon_at(&self, iteration: u64) -> f64 {
+        match self.epsilon_half_life {
+            None => self.epsilon,
+            Some(h) => {
+                let k = iteration.saturating_sub(1) as f64;
+                (self.epsilon * 0.5f64.powf(k / h)).max(self.epsilon_min)
+            }
+        }
+    }
+
+    /// Whether updates keep per-cell visit counts (visit-count alpha, or the ECMS model warm start's running mean).
+    pub fn tracks_visits(&self) -> bool {
+        matches!(self.alpha_schedule, AlphaSchedule::VisitCount { .. })
+            || self.ecms_warm == EcmsWarm::ModelAllActions
     }
 
     /// Check every value; the error names the first offending setting and its value.
@@ -221,6 +399,20 @@ impl QConfig {
         bins("speed_bins_mph", &self.speed_bins_mph)?;
         bins("torque_bins_nm", &self.torque_bins_nm)?;
         bins("actions_nm", &self.actions_nm)?;
+        if !self.soc_bins.is_empty() {
+            bins("soc_bins", &self.soc_bins)?;
+        }
+        if self.n_states().saturating_mul(self.n_actions()) > 100_000_000 {
+            return Err(ControlError::setting(
+                "config",
+                &self.name,
+                format!(
+                    "{} states x {} actions is more than 1e8 Q values",
+                    self.n_states(),
+                    self.n_actions()
+                ),
+            ));
+        }
         if self.default_action >= self.n_actions() {
             return Err(ControlError::setting(
                 "default_action",
@@ -231,6 +423,13 @@ impl QConfig {
         unit("alpha", self.alpha, false)?;
         unit("gamma", self.gamma, false)?;
         unit("epsilon", self.epsilon, false)?;
+        if let AlphaSchedule::VisitCount { min } = self.alpha_schedule {
+            unit("alpha_schedule.min", min, false)?;
+        }
+        unit("epsilon_min", self.epsilon_min, false)?;
+        if let Some(h) = self.epsilon_half_life {
+            positive("epsilon_half_life", h)?;
+        }
         let r = &self.reward;
         if !(r.s_dis.is_finite() && r.s_dis >= 0.0) {
             return Err(ControlError::setting(
@@ -250,6 +449,7 @@ impl QConfig {
         unit("eta_chg", r.eta_chg, true)?;
         positive("q_lhv", r.q_lhv_j_per_kg)?;
         finite("reward_offset", r.offset)?;
+        finite("distance_credit", r.distance_credit_kg_per_m)?;
         positive("dt", r.dt_s)?;
         let h = &self.heuristic;
         finite("heuristic.speed_below_mph", h.speed_below_mph)?;
@@ -266,7 +466,9 @@ impl QConfig {
 pub struct StateSpace {
     speed_edges_mps: Vec<f64>,
     torque_edges_nm: Vec<f64>,
+    soc_edges: Vec<f64>,
     n_torque: usize,
+    n_soc: usize,
 }
 
 fn midpoints(bins: &[f64], scale: f64) -> Vec<f64> {
@@ -294,7 +496,9 @@ impl StateSpace {
         StateSpace {
             speed_edges_mps: midpoints(&config.speed_bins_mph, MPH_TO_MPS),
             torque_edges_nm: midpoints(&config.torque_bins_nm, 1.0),
+            soc_edges: midpoints(&config.soc_bins, 1.0),
             n_torque: config.n_torque_bins(),
+            n_soc: config.n_soc_bins(),
         }
     }
 
@@ -310,10 +514,24 @@ impl StateSpace {
         bin_of(&self.torque_edges_nm, torque_demand_nm)
     }
 
-    /// State index (`speed_bin * n_torque_bins + torque_bin`) of an observation.
+    /// SOC bin index of a state of charge \[1\] (0 without SOC bins).
+    #[inline]
+    pub fn soc_bin(&self, soc: f64) -> usize {
+        bin_of(&self.soc_edges, soc)
+    }
+
+    /// State index (`speed_bin * n_torque_bins + torque_bin`) of an observation, in SOC bin 0: the state of a
+    /// configuration without SOC bins. With SOC bins use [`StateSpace::state_of`].
     #[inline]
     pub fn state(&self, speed_mps: f64, torque_demand_nm: f64) -> usize {
-        self.speed_bin(speed_mps) * self.n_torque + self.torque_bin(torque_demand_nm)
+        (self.speed_bin(speed_mps) * self.n_torque + self.torque_bin(torque_demand_nm)) * self.n_soc
+    }
+
+    /// State index `(speed_bin * n_torque_bins + torque_bin) * n_soc_bins + soc_bin` of an observation (equal to
+    /// [`StateSpace::state`] without SOC bins).
+    #[inline]
+    pub fn state_of(&self, speed_mps: f64, torque_demand_nm: f64, soc: f64) -> usize {
+        self.state(speed_mps, torque_demand_nm) + self.soc_bin(soc)
     }
 }
 

@@ -12,6 +12,14 @@
 //! once more after the last step), then runs the experience evaluation and the Q update "at rest" and saves the
 //! file. The last transition's next state is not treated as terminal (Table 2 has no terminal case).
 //!
+//! The reward is [`crate::reward::RewardParams::reward_at`] of those means and of the vehicle speed of the
+//! observation that closes the transition (the speed at the end of the step; it only matters with a distance
+//! credit). The state is [`StateSpace::state_of`] of the observation's speed, torque demand and SOC (SOC only with
+//! SOC bins). In the ECMS-driven run of an ECMS warm start with [`EcmsWarm::ModelAllActions`], each step also
+//! records, for every action ECMS's rules consider ([`Ecms::considered`]), the target `r_model / (1 - gamma)`,
+//! `r_model` the reward of the model's fuel rate and battery power for that action at the observation's speed
+//! (the model has no next speed).
+//!
 //! # Learning modes and files
 //!
 //! - `learning = Train`: the Table 2 protocol of [`crate::learning`]. With a `qtable_path`, `begin_episode` reads
@@ -34,8 +42,9 @@ use std::path::PathBuf;
 use std::str::FromStr;
 
 use crate::aecms::{AdaptiveEcms, AecmsParams};
+use crate::config::EcmsWarm;
 use crate::config::{QConfig, StateSpace};
-use crate::ecms::{fine_grid, Ecms, PowertrainModel};
+use crate::ecms::{fine_grid, Candidate, Ecms, PowertrainModel};
 use crate::error::ControlError;
 use crate::learning::{Episode, LearningState, NextRun, Policy, RunPlan, WarmStart};
 use crate::persist;
@@ -198,7 +207,8 @@ pub struct Observation {
     pub vehicle_speed: f64,
     /// Driver torque demand \[N.m\] (instantaneous).
     pub torque_demand: f64,
-    /// Battery state of charge \[1\] (instantaneous; used by ECMS only).
+    /// Battery state of charge \[1\] (instantaneous; used by ECMS, and by the state of configurations with SOC
+    /// bins).
     pub soc: f64,
     /// Engine fuel rate \[g/s\], mean over the step that just ended.
     pub fuel_rate: f64,
@@ -341,6 +351,8 @@ pub struct Controller {
     ecms_fine: Ecms,
     aecms: AdaptiveEcms,
     episode: Episode,
+    /// One slot per action: the candidates of the ECMS model warm start at the current step.
+    considered: Vec<Option<Candidate>>,
     rng: SplitMix64,
     active: Option<Active>,
     run_kind: Option<RunKind>,
@@ -477,6 +489,26 @@ impl Controller {
         }
         let space = StateSpace::new(&config);
         let learning_state = LearningState::new(config.clone(), warm_start, seed);
+        let mut episode = Episode::with_capacity(episode_capacity);
+        let model_targets = strategy == Strategy::QLearning
+            && learning == LearningMode::Train
+            && warm_start == WarmStart::Ecms
+            && config.ecms_warm == EcmsWarm::ModelAllActions;
+        if model_targets {
+            if config.gamma >= 1.0 {
+                return Err(ControlError::setting(
+                    "gamma",
+                    config.gamma,
+                    "the ECMS warm start with ecms_warm = model_all_actions needs gamma < 1 (its targets are r / (1 - gamma))",
+                ));
+            }
+            episode.reserve_model_targets(config.n_states(), config.n_actions());
+        }
+        let considered = if model_targets {
+            vec![None; config.n_actions()]
+        } else {
+            Vec::new()
+        };
         Ok(Controller {
             strategy,
             warm_start,
@@ -494,7 +526,8 @@ impl Controller {
             model,
             space,
             learning: learning_state,
-            episode: Episode::with_capacity(episode_capacity),
+            episode,
+            considered,
             rng: SplitMix64::new(seed),
             active: None,
             run_kind: None,
@@ -598,7 +631,10 @@ impl Controller {
     #[inline]
     fn close_transition(&mut self, obs: &Observation, s_now: u32, record: bool) {
         if let Some((s, a)) = self.prev {
-            let r = self.config.reward.reward(obs.fuel_rate, obs.battery_power);
+            let r =
+                self.config
+                    .reward
+                    .reward_at(obs.fuel_rate, obs.battery_power, obs.vehicle_speed);
             self.last_reward = r;
             self.episode_return += r;
             if record {
@@ -623,7 +659,9 @@ impl Controller {
             ));
         };
         check_obs(obs)?;
-        let s = self.space.state(obs.vehicle_speed, obs.torque_demand);
+        let s = self
+            .space
+            .state_of(obs.vehicle_speed, obs.torque_demand, obs.soc);
         let record = !matches!(
             active,
             Active::EcmsFine | Active::Aecms | Active::Q { plan: None, .. }
@@ -644,6 +682,28 @@ impl Controller {
                         obs.torque_demand,
                         obs.soc,
                     );
+                    if !self.considered.is_empty() {
+                        // ECMS model warm start: every considered action's model reward, as a discounted forever.
+                        self.ecms_actions.considered(
+                            &**m,
+                            obs.vehicle_speed,
+                            obs.torque_demand,
+                            obs.soc,
+                            &mut self.considered,
+                        );
+                        let r = &self.config.reward;
+                        let gamma = self.config.gamma;
+                        for (b, c) in self.considered.iter().enumerate() {
+                            if let Some(c) = c {
+                                let rm = r.reward_at(
+                                    c.fuel_rate_gps,
+                                    c.battery_power_w,
+                                    obs.vehicle_speed,
+                                );
+                                self.episode.add_model_target(s, b, rm / (1.0 - gamma));
+                            }
+                        }
+                    }
                     (a, self.ecms_actions.torques()[a])
                 }
                 None => (
@@ -697,9 +757,11 @@ impl Controller {
         };
         check_obs(final_obs)?;
         let kind = self.run_kind.unwrap_or(RunKind::Evaluation);
-        let s = self
-            .space
-            .state(final_obs.vehicle_speed, final_obs.torque_demand);
+        let s = self.space.state_of(
+            final_obs.vehicle_speed,
+            final_obs.torque_demand,
+            final_obs.soc,
+        );
         let plan = match active {
             Active::Q { plan, .. } => plan,
             Active::EcmsActions { plan } => Some(plan),

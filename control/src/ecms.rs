@@ -199,6 +199,37 @@ impl Ecms {
         best
     }
 
+    /// The grid candidates rules 1 and 2 consider, in the current gear (call after [`Ecms::choose`], which advances
+    /// the gear): `out[i]` = the model's answer for torque i if it is feasible with a finite cost and, when some
+    /// such candidate meets the demand, meets it too; else `None`. `out` must have one slot per torque. Returns
+    /// the number considered. Never allocates.
+    pub fn considered(
+        &self,
+        model: &dyn PowertrainModel,
+        speed_mps: f64,
+        torque_demand_nm: f64,
+        soc: f64,
+        out: &mut [Option<Candidate>],
+    ) -> usize {
+        let mut any_met = false;
+        for (slot, &t) in out.iter_mut().zip(&self.torques) {
+            let c = model.evaluate(speed_mps, self.gear, torque_demand_nm, t, soc);
+            let cost = self
+                .params
+                .equivalent_fuel_rate_kgps(c.fuel_rate_gps, c.battery_power_w);
+            *slot = (c.feasible && cost.is_finite()).then_some(c);
+            any_met |= c.feasible && cost.is_finite() && c.demand_met;
+        }
+        let mut n = 0;
+        for slot in out.iter_mut() {
+            if any_met && slot.is_some_and(|c| !c.demand_met) {
+                *slot = None;
+            }
+            n += slot.is_some() as usize;
+        }
+        n
+    }
+
     /// (meets demand, equivalent fuel rate) of a feasible candidate with a finite cost.
     #[inline]
     fn score(
@@ -317,6 +348,26 @@ mod tests {
         Toy {
             gears_seen: Cell::new(0),
         }
+    }
+
+    #[test]
+    fn considered_candidates_follow_rules_one_and_two() {
+        let m = toy();
+        let mut e = Ecms::new(
+            vec![-200.0, -50.0, 0.0, 50.0, 100.0, 200.0],
+            RewardParams::default(),
+        );
+        let mut out = [None; 6];
+        // demand 120 N.m: the engine gives at most 100, so only EM >= 20 N.m meets it; +-200 N.m infeasible
+        e.choose(&m, 10.0, 120.0, 0.6);
+        assert_eq!(e.considered(&m, 10.0, 120.0, 0.6, &mut out), 2);
+        let kept: Vec<bool> = out.iter().map(|c| c.is_some()).collect();
+        assert_eq!(kept, [false, false, false, true, true, false]);
+        assert_eq!(m.gears_seen.get(), 2, "in ECMS's current gear");
+        // demand 300 N.m: no feasible candidate meets it: every feasible one is considered
+        assert_eq!(e.considered(&m, 10.0, 300.0, 0.6, &mut out), 4);
+        assert!(out[0].is_none() && out[5].is_none());
+        assert_eq!(out[2].unwrap().fuel_rate_gps, 1.5);
     }
 
     #[test]

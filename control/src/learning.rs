@@ -17,11 +17,24 @@
 //!
 //! Each exploration run draws from its own generator, seeded from (seed, i) only, so a training interrupted after
 //! any run and resumed from its file reproduces an uninterrupted one bit for bit.
+//!
+//! # Options of other configurations (see [`crate::config`], "Learning configurations")
+//!
+//! - [`ExperienceFilter::None`]: step 2 accepts every exploration run: Q is updated over its transitions in order,
+//!   `updates` += 1, the iteration is complete (`iteration` += 1) and the next run is again an exploration; there
+//!   are no greedy runs; R_tot is set to the run's return (for information only).
+//! - [`AlphaSchedule::VisitCount`](crate::config::AlphaSchedule): the update counts visits per cell and uses
+//!   alpha = max(1/n, min) ([`QTable::update_counted`]).
+//! - A decaying epsilon ([`QConfig::epsilon_at`]) for the exploration runs of iteration i.
+//! - [`EcmsWarm::ModelAllActions`]: the ECMS-driven run of iteration 1 records, at each step, the model's target
+//!   `r_model / (1 - gamma)` of every considered action ([`Episode::add_model_target`]); at the end of the run,
+//!   instead of the TD update, those targets are merged into Q as running means over the visit counts
+//!   ([`QTable::merge_mean`]). The run is otherwise evaluated like any exploration run.
 
 use std::fmt;
 use std::str::FromStr;
 
-use crate::config::QConfig;
+use crate::config::{EcmsWarm, ExperienceFilter, QConfig};
 use crate::error::ControlError;
 use crate::qtable::{QTable, Transition};
 use crate::rng::SplitMix64;
@@ -134,12 +147,16 @@ impl RunPlan {
     }
 }
 
-/// The experience of one run: its transitions in order and their sum of rewards (summed in order j = 1..M).
-/// Preallocated once; `clear` keeps the capacity so that recording never allocates below it.
+/// The experience of one run: its transitions in order and their sum of rewards (summed in order j = 1..M), and
+/// (ECMS model warm start only) per-cell sums and counts of model targets. Preallocated once; `clear` keeps the
+/// capacity so that recording never allocates below it.
 #[derive(Debug, Clone, Default)]
 pub struct Episode {
     transitions: Vec<Transition>,
     episode_return: f64,
+    n_actions: usize,
+    target_sum: Vec<f64>,
+    target_n: Vec<u64>,
 }
 
 impl Episode {
@@ -150,12 +167,45 @@ impl Episode {
         Episode {
             transitions: Vec::with_capacity(n),
             episode_return: 0.0,
+            n_actions: 0,
+            target_sum: Vec::new(),
+            target_n: Vec::new(),
         }
+    }
+
+    /// Allocate the model-target accumulators for a table of `n_states x n_actions` (see
+    /// [`Episode::add_model_target`]); they start at zero.
+    pub fn reserve_model_targets(&mut self, n_states: usize, n_actions: usize) {
+        self.n_actions = n_actions;
+        self.target_sum = vec![0.0; n_states * n_actions];
+        self.target_n = vec![0; n_states * n_actions];
+    }
+
+    /// Add one model target of cell (s, a). Ignored unless [`Episode::reserve_model_targets`] sized the
+    /// accumulators. Never allocates.
+    #[inline]
+    pub fn add_model_target(&mut self, s: usize, a: usize, target: f64) {
+        let i = s * self.n_actions + a;
+        if let (Some(sum), Some(n)) = (self.target_sum.get_mut(i), self.target_n.get_mut(i)) {
+            *sum += target;
+            *n += 1;
+        }
+    }
+
+    /// (sum, count) of the model targets of cell (s, a) recorded so far.
+    pub fn model_target(&self, s: usize, a: usize) -> (f64, u64) {
+        let i = s * self.n_actions + a;
+        (
+            self.target_sum.get(i).copied().unwrap_or(0.0),
+            self.target_n.get(i).copied().unwrap_or(0),
+        )
     }
 
     pub fn clear(&mut self) {
         self.transitions.clear();
         self.episode_return = 0.0;
+        self.target_sum.iter_mut().for_each(|x| *x = 0.0);
+        self.target_n.iter_mut().for_each(|x| *x = 0);
     }
 
     /// Record a transition and add its reward to the return.
@@ -191,7 +241,8 @@ pub struct Evaluation {
     /// The iteration it belonged to.
     pub iteration: u64,
     pub episode_return: f64,
-    /// An exploration run whose return beat R_tot: Q was updated with it.
+    /// An exploration run whose return beat R_tot (every exploration run with [`ExperienceFilter::None`]): Q was
+    /// updated with it.
     pub accepted: bool,
     /// The iteration is complete (rejected exploration, or greedy run).
     pub iteration_completed: bool,
@@ -204,7 +255,8 @@ pub struct LearningState {
     pub warm_start: WarmStart,
     pub seed: u64,
     pub q: QTable,
-    /// Experience-evaluation criterion: the return of the last greedy run (0 before the first).
+    /// Experience-evaluation criterion: the return of the last greedy run (0 before the first); with
+    /// [`ExperienceFilter::None`], the return of the last run (informational).
     pub r_tot: f64,
     /// Completed iterations.
     pub iteration: u64,
@@ -229,7 +281,7 @@ impl LearningState {
         }
     }
 
-    /// Q before iteration 1: zeros (cold, ecms) or the heuristic table.
+    /// Q before iteration 1: zeros (cold, ecms) or the heuristic table; visit counts 0.
     pub fn initial_table(config: &QConfig, warm_start: WarmStart) -> QTable {
         match warm_start {
             WarmStart::Heuristic => QTable::heuristic(config),
@@ -248,7 +300,7 @@ impl LearningState {
                 (WarmStart::Ecms, 1) => Policy::Ecms,
                 (WarmStart::Heuristic, 1) => Policy::EpsilonGreedy { epsilon: 0.0 },
                 _ => Policy::EpsilonGreedy {
-                    epsilon: self.config.epsilon,
+                    epsilon: self.config.epsilon_at(iteration),
                 },
             },
         };
@@ -276,18 +328,26 @@ impl LearningState {
         }
         let ret = episode.episode_return();
         let (accepted, completed) = match plan.kind {
-            NextRun::Exploration => {
-                if ret > self.r_tot {
-                    self.q
-                        .update(episode.transitions(), self.config.alpha, self.config.gamma);
-                    self.updates += 1;
-                    self.next_run = NextRun::Greedy;
-                    (true, false)
-                } else {
-                    self.iteration += 1;
-                    (false, true)
+            NextRun::Exploration => match self.config.experience_filter {
+                ExperienceFilter::PaperGreedy => {
+                    if ret > self.r_tot {
+                        self.learn(plan, episode);
+                        self.updates += 1;
+                        self.next_run = NextRun::Greedy;
+                        (true, false)
+                    } else {
+                        self.iteration += 1;
+                        (false, true)
+                    }
                 }
-            }
+                ExperienceFilter::None => {
+                    self.learn(plan, episode);
+                    self.updates += 1;
+                    self.iteration += 1;
+                    self.r_tot = ret;
+                    (true, true)
+                }
+            },
             NextRun::Greedy => {
                 self.r_tot = ret;
                 self.iteration += 1;
@@ -302,6 +362,25 @@ impl LearningState {
             accepted,
             iteration_completed: completed,
         })
+    }
+
+    /// Apply an accepted run: the model targets of an ECMS model warm start, else the TD update over the
+    /// transitions in order (counting visits when the configuration keeps them).
+    fn learn(&mut self, plan: &RunPlan, episode: &Episode) {
+        let c = &self.config;
+        if plan.policy == Policy::Ecms && c.ecms_warm == EcmsWarm::ModelAllActions {
+            for s in 0..self.q.n_states() {
+                for a in 0..self.q.n_actions() {
+                    let (sum, k) = episode.model_target(s, a);
+                    self.q.merge_mean(s, a, sum, k);
+                }
+            }
+        } else if c.tracks_visits() {
+            self.q
+                .update_counted(episode.transitions(), c.alpha_schedule, c.alpha, c.gamma);
+        } else {
+            self.q.update(episode.transitions(), c.alpha, c.gamma);
+        }
     }
 }
 
@@ -384,6 +463,80 @@ mod tests {
             policy: Policy::EpsilonGreedy { epsilon: 0.0 },
         };
         assert!(st.finish_run(&stale, &episode(&[1.0])).is_err());
+    }
+
+    #[test]
+    fn epsilon_schedule_of_the_learning_preset() {
+        let c = QConfig::learning();
+        // max(0.02, 0.2 * 0.5^((i-1)/100)): i = 1: 0.2; i = 101: 0.1; i = 1000: 0.2 * 0.5^9.99 = 1.96e-4 -> 0.02
+        assert_eq!(c.epsilon_at(1), 0.2);
+        assert!((c.epsilon_at(101) - 0.1).abs() < 1e-15);
+        assert!((c.epsilon_at(201) - 0.05).abs() < 1e-15);
+        assert_eq!(c.epsilon_at(1000), 0.02);
+        // 0.2 * 0.5^((i-1)/100) = 0.02 at i - 1 = 100 log2(10) = 332.2: still above the floor at 333
+        assert!(c.epsilon_at(333) > 0.02 && c.epsilon_at(334) == 0.02);
+        let mut st = LearningState::new(c, WarmStart::Cold, 3);
+        assert_eq!(st.plan().policy, Policy::EpsilonGreedy { epsilon: 0.2 });
+        st.iteration = 100;
+        assert_eq!(st.plan().iteration, 101);
+        assert_eq!(
+            st.plan().policy,
+            Policy::EpsilonGreedy {
+                epsilon: st.config.epsilon_at(101)
+            }
+        );
+        // the paper: constant
+        let p = QConfig::paper();
+        assert_eq!((p.epsilon_at(1), p.epsilon_at(1000)), (0.1, 0.1));
+    }
+
+    #[test]
+    fn filter_none_updates_every_run_and_has_no_greedy_runs() {
+        let mut c = QConfig::learning();
+        c.epsilon_half_life = None; // constant 0.2, to read the plans easily
+        let mut st = LearningState::new(c, WarmStart::Cold, 1);
+        let ep = |rs: &[f64]| {
+            let mut e = Episode::with_capacity(4);
+            for (j, &r) in rs.iter().enumerate() {
+                e.push(Transition {
+                    s: 0,
+                    a: 10,
+                    r,
+                    s_next: if j + 1 < rs.len() { 0 } else { 1 },
+                });
+            }
+            e
+        };
+        // iteration 1: return -1 (below R_tot = 0): still accepted. Q(0,10): n 1, alpha 1: -0.5 + 0.9 * 0 = -0.5;
+        // n 2, alpha 1/2: -0.5 + 0.5 (-0.5 + 0.9 * max Q(1,.) = 0 - -0.5) = -0.5
+        let p = st.plan();
+        assert_eq!((p.kind, p.iteration), (NextRun::Exploration, 1));
+        let ev = st.finish_run(&p, &ep(&[-0.5, -0.5])).unwrap();
+        assert!(ev.accepted && ev.iteration_completed);
+        assert_eq!(
+            (st.iteration, st.updates, st.next_run, st.r_tot),
+            (1, 1, NextRun::Exploration, -1.0)
+        );
+        assert_eq!(st.q.get(0, 10), -0.5);
+        assert_eq!(st.q.visit_count(0, 10), 2);
+        // iteration 2: a lower return again: accepted, exploration again, R_tot = that return
+        let p = st.plan();
+        assert_eq!((p.kind, p.iteration), (NextRun::Exploration, 2));
+        assert_eq!(p.policy, Policy::EpsilonGreedy { epsilon: 0.2 });
+        let ev = st.finish_run(&p, &ep(&[-2.0])).unwrap();
+        assert!(ev.accepted && ev.iteration_completed);
+        // n 3, alpha 1/3: -0.5 + (-2 + 0 + 0.5) / 3 = -1
+        assert!((st.q.get(0, 10) + 1.0).abs() < 1e-15);
+        assert_eq!(
+            (st.iteration, st.updates, st.next_run, st.r_tot),
+            (2, 2, NextRun::Exploration, -2.0)
+        );
+        for i in 3..=10 {
+            let p = st.plan();
+            assert_eq!((p.kind, p.iteration), (NextRun::Exploration, i));
+            st.finish_run(&p, &ep(&[1.0])).unwrap();
+        }
+        assert_eq!((st.iteration, st.updates), (10, 10));
     }
 
     #[test]

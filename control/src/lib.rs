@@ -2,7 +2,8 @@
 //! Table 2), the ECMS baseline, the heuristic warm start, and the Q-table file. Plain Rust, no FMI: the FMU crate
 //! `fmu-controller` wraps [`Controller`].
 //!
-//! - [`config`]: the learning configuration ([`QConfig`], named presets) and the state discretisation.
+//! - [`config`]: the learning configurations ([`QConfig`], the named presets `paper` and `learning`) and the state
+//!   discretisation.
 //! - [`qtable`]: Q values, greedy / epsilon-greedy selection with its tie-break, the Q update, the heuristic table.
 //! - [`reward`]: equivalent fuel rate and reward (eqs. 26-28).
 //! - [`ecms`]: ECMS over a candidate set through the [`PowertrainModel`] trait.
@@ -25,7 +26,7 @@ pub mod reward;
 pub mod rng;
 
 pub use aecms::{AdaptiveEcms, AecmsParams};
-pub use config::{QConfig, StateSpace, MPH_TO_MPS};
+pub use config::{AlphaSchedule, EcmsWarm, ExperienceFilter, QConfig, StateSpace, MPH_TO_MPS};
 pub use controller::{
     Controller, EpisodeSummary, LearningMode, Observation, RunKind, Settings, Status, Strategy,
 };

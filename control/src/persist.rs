@@ -12,12 +12,18 @@
 //!     "speed_bins_mph": [0.0, 16.0, 32.0, 48.0, 64.0],
 //!     "torque_bins_nm": [0.0, 100.0, 200.0, 300.0, 400.0],
 //!     "actions_nm": [-100.0, -81.57894736842105, ..., 250.0],
+//!     "soc_bins": [],
 //!     "default_action": 9,
 //!     "alpha": 0.1,
+//!     "alpha_schedule": {"kind": "constant"},
 //!     "gamma": 1.0,
 //!     "epsilon": 0.1,
+//!     "epsilon_min": 0.0,
+//!     "epsilon_half_life": null,
+//!     "experience_filter": "paper_greedy",
+//!     "ecms_warm": "experience",
 //!     "reward": {"s_dis": 3.0, "s_chg": 3.0, "eta_dis": 0.95, "eta_chg": 0.95,
-//!                "q_lhv_j_per_kg": 42600000.0, "offset": 1.0, "dt_s": 1.0},
+//!                "q_lhv_j_per_kg": 42600000.0, "offset": 1.0, "dt_s": 1.0, "distance_credit_kg_per_m": 0.0},
 //!     "heuristic": {"speed_below_mph": 20.0, "torque_demand_above_nm": 50.0,
 //!                   "em_torque_at_least_nm": 200.0, "value": 1.0}
 //!   },
@@ -39,8 +45,17 @@
 //! - `r_tot` is the experience-evaluation criterion (return of the last greedy run, 0 before the first);
 //!   `iteration` the number of completed iterations; `next_run` `"exploration"` or `"greedy"`; `updates` the number
 //!   of accepted experiences.
-//! - `q` has one row per state, in state order `state = speed_bin * n_torque_bins + torque_bin`, each labelled with
-//!   its bin values, and one value per action in the order of `config.actions_nm`.
+//! - `q` has one row per state, in state order `state = (speed_bin * n_torque_bins + torque_bin) * n_soc_bins +
+//!   soc_bin` (`speed_bin * n_torque_bins + torque_bin` without SOC bins), each labelled with its bin values (and
+//!   `"soc"` only when the configuration has SOC bins), and one value per action in the order of
+//!   `config.actions_nm`. Configurations that keep visit counts ([`QConfig::tracks_visits`]: visit-count alpha,
+//!   ECMS model warm start) add `"visits": [n, ...]` to each row, one count per action (also written whenever a
+//!   count is not 0).
+//! - Fields added after the first release of version 1 are optional and default to the paper's behaviour:
+//!   `soc_bins` (`[]`), `alpha_schedule` (`{"kind": "constant"}`, or `{"kind": "visit_count", "min": 0.02}`),
+//!   `epsilon_min` (0), `epsilon_half_life` (`null`: constant epsilon), `experience_filter` (`"paper_greedy"` or
+//!   `"none"`), `ecms_warm` (`"experience"` or `"model_all_actions"`), `reward.distance_credit_kg_per_m` (0), and
+//!   the rows' `visits` (zeros). Older files therefore load as what they are, `paper` tables.
 //! - Numbers are written in the shortest form that reads back to the same f64, so a save/load round trip is exact.
 //!   Non-finite values cannot be written (saving refuses) and are rejected on load.
 //!
@@ -48,8 +63,9 @@
 //! e.g. truncated); `format` and `version`; the fields and their types; a valid `config`; one row per state with
 //! the right labels and one finite value per action. [`load_compatible`] then compares the file with the
 //! controller's settings: the state/action layout (`speed_bins_mph`, `torque_bins_nm`, `actions_nm`) must always
-//! match; when training continues, every learning setting (config name, default action, alpha, gamma, epsilon,
-//! reward constants, heuristic rule, warm start, seed) must match too, since mixing them would make one table out of
+//! match (and `soc_bins`); when training continues, every learning setting (config name, default action, alpha and
+//! its schedule, gamma, epsilon and its schedule, experience filter, ECMS warm start mode, reward constants and
+//! distance credit, heuristic rule, warm start, seed) must match too, since mixing them would make one table out of
 //! two experiments. The error names the field and both values.
 //!
 //! Writing is atomic: the text goes to a temporary file `.<name>.<pid>.tmp` in the same directory, which is
@@ -62,7 +78,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use crate::config::QConfig;
+use crate::config::{AlphaSchedule, EcmsWarm, ExperienceFilter, QConfig};
 use crate::error::ControlError;
 use crate::learning::{LearningState, NextRun, WarmStart};
 use crate::qtable::QTable;
@@ -85,6 +101,38 @@ fn num_list(v: &[f64]) -> String {
     format!("[{}]", items.join(", "))
 }
 
+fn count_list(v: &[u64]) -> String {
+    let items: Vec<String> = v.iter().map(|x| x.to_string()).collect();
+    format!("[{}]", items.join(", "))
+}
+
+fn alpha_schedule_json(a: &AlphaSchedule) -> String {
+    match a {
+        AlphaSchedule::Constant => "{\"kind\": \"constant\"}".to_string(),
+        AlphaSchedule::VisitCount { min } => {
+            format!("{{\"kind\": \"visit_count\", \"min\": {}}}", num(*min))
+        }
+    }
+}
+
+fn filter_str(f: ExperienceFilter) -> &'static str {
+    match f {
+        ExperienceFilter::PaperGreedy => "paper_greedy",
+        ExperienceFilter::None => "none",
+    }
+}
+
+fn ecms_warm_str(e: EcmsWarm) -> &'static str {
+    match e {
+        EcmsWarm::Experience => "experience",
+        EcmsWarm::ModelAllActions => "model_all_actions",
+    }
+}
+
+fn opt_num(x: Option<f64>) -> String {
+    x.map_or("null".to_string(), num)
+}
+
 /// The file text of a learning state. Errors (the problem, without the path) if a value is not finite.
 pub fn to_json(state: &LearningState) -> Result<String, String> {
     let c = &state.config;
@@ -101,6 +149,20 @@ pub fn to_json(state: &LearningState) -> Result<String, String> {
             i % n,
             state.q.values()[i]
         ));
+    }
+    if let AlphaSchedule::VisitCount { min } = c.alpha_schedule {
+        if !min.is_finite() {
+            return Err(format!("alpha_schedule.min = {min} is not finite"));
+        }
+    }
+    for (field, x) in [
+        ("epsilon_min", c.epsilon_min),
+        ("epsilon_half_life", c.epsilon_half_life.unwrap_or(1.0)),
+        ("distance_credit", r.distance_credit_kg_per_m),
+    ] {
+        if !x.is_finite() {
+            return Err(format!("{field} = {x} is not finite"));
+        }
     }
     if state.q.n_states() != c.n_states() || state.q.n_actions() != c.n_actions() {
         return Err(format!(
@@ -129,19 +191,38 @@ pub fn to_json(state: &LearningState) -> Result<String, String> {
         "    \"actions_nm\": {},\n",
         num_list(&c.actions_nm)
     ));
+    out.push_str(&format!("    \"soc_bins\": {},\n", num_list(&c.soc_bins)));
     out.push_str(&format!("    \"default_action\": {},\n", c.default_action));
     out.push_str(&format!("    \"alpha\": {},\n", num(c.alpha)));
+    out.push_str(&format!(
+        "    \"alpha_schedule\": {},\n",
+        alpha_schedule_json(&c.alpha_schedule)
+    ));
     out.push_str(&format!("    \"gamma\": {},\n", num(c.gamma)));
     out.push_str(&format!("    \"epsilon\": {},\n", num(c.epsilon)));
+    out.push_str(&format!("    \"epsilon_min\": {},\n", num(c.epsilon_min)));
     out.push_str(&format!(
-        "    \"reward\": {{\"s_dis\": {}, \"s_chg\": {}, \"eta_dis\": {}, \"eta_chg\": {}, \"q_lhv_j_per_kg\": {}, \"offset\": {}, \"dt_s\": {}}},\n",
+        "    \"epsilon_half_life\": {},\n",
+        opt_num(c.epsilon_half_life)
+    ));
+    out.push_str(&format!(
+        "    \"experience_filter\": {},\n",
+        str_lit(filter_str(c.experience_filter))
+    ));
+    out.push_str(&format!(
+        "    \"ecms_warm\": {},\n",
+        str_lit(ecms_warm_str(c.ecms_warm))
+    ));
+    out.push_str(&format!(
+        "    \"reward\": {{\"s_dis\": {}, \"s_chg\": {}, \"eta_dis\": {}, \"eta_chg\": {}, \"q_lhv_j_per_kg\": {}, \"offset\": {}, \"dt_s\": {}, \"distance_credit_kg_per_m\": {}}},\n",
         num(r.s_dis),
         num(r.s_chg),
         num(r.eta_dis),
         num(r.eta_chg),
         num(r.q_lhv_j_per_kg),
         num(r.offset),
-        num(r.dt_s)
+        num(r.dt_s),
+        num(r.distance_credit_kg_per_m)
     ));
     out.push_str(&format!(
         "    \"heuristic\": {{\"speed_below_mph\": {}, \"torque_demand_above_nm\": {}, \"em_torque_at_least_nm\": {}, \"value\": {}}}\n",
@@ -165,10 +246,19 @@ pub fn to_json(state: &LearningState) -> Result<String, String> {
     out.push_str(&format!("  \"updates\": {},\n", state.updates));
     out.push_str("  \"q\": [\n");
     let ns = state.q.n_states();
+    let write_visits = c.tracks_visits() || state.q.visits().iter().any(|&n| n != 0);
     for s in 0..ns {
         let (v, t) = c.state_values(s);
+        let soc = c
+            .state_soc(s)
+            .map_or(String::new(), |x| format!(", \"soc\": {}", num(x)));
+        let visits = if write_visits {
+            format!(", \"visits\": {}", count_list(state.q.visits_row(s)))
+        } else {
+            String::new()
+        };
         out.push_str(&format!(
-            "    {{\"state\": {s}, \"speed_mph\": {}, \"torque_nm\": {}, \"values\": {}}}{}\n",
+            "    {{\"state\": {s}, \"speed_mph\": {}, \"torque_nm\": {}{soc}, \"values\": {}{visits}}}{}\n",
             num(v),
             num(t),
             num_list(state.q.row(s)),
@@ -196,7 +286,11 @@ struct RowV1 {
     state: usize,
     speed_mph: f64,
     torque_nm: f64,
+    #[serde(default)]
+    soc: Option<f64>,
     values: Vec<Option<f64>>,
+    #[serde(default)]
+    visits: Option<Vec<u64>>,
 }
 
 /// Parse file text into a learning state; the error is the problem (without the path).
@@ -257,6 +351,7 @@ pub fn from_json(text: &str) -> Result<LearningState, String> {
         ));
     }
     let mut values = Vec::with_capacity(ns * na);
+    let mut visits = Vec::with_capacity(ns * na);
     for (s, row) in file.q.iter().enumerate() {
         let (v, t) = config.state_values(s);
         if row.state != s || row.speed_mph != v || row.torque_nm != t {
@@ -264,6 +359,28 @@ pub fn from_json(text: &str) -> Result<LearningState, String> {
                 "`q` row {s} is labelled state {} ({} mph, {} N.m), expected state {s} ({v} mph, {t} N.m)",
                 row.state, row.speed_mph, row.torque_nm
             ));
+        }
+        let soc = config.state_soc(s);
+        if row.soc != soc {
+            return Err(match (row.soc, soc) {
+                (_, None) => {
+                    format!("`q` row {s} has a `soc` label but the configuration has no `soc_bins`")
+                }
+                (None, Some(x)) => format!("`q` row {s} has no `soc` label, expected {x}"),
+                (Some(y), Some(x)) => {
+                    format!("`q` row {s} is labelled SOC {y}, expected SOC {x}")
+                }
+            });
+        }
+        match &row.visits {
+            None => visits.extend(std::iter::repeat_n(0, na)),
+            Some(n) if n.len() == na => visits.extend_from_slice(n),
+            Some(n) => {
+                return Err(format!(
+                    "`q` row {s} has {} visit counts, the configuration has {na} actions",
+                    n.len()
+                ))
+            }
         }
         if row.values.len() != na {
             return Err(format!(
@@ -282,8 +399,9 @@ pub fn from_json(text: &str) -> Result<LearningState, String> {
             }
         }
     }
-    let q =
-        QTable::from_values(ns, na, values).ok_or_else(|| "internal: Q table size".to_string())?;
+    let q = QTable::from_values(ns, na, values)
+        .and_then(|q| q.with_visits(visits))
+        .ok_or_else(|| "internal: Q table size".to_string())?;
     Ok(LearningState {
         config,
         warm_start,
@@ -353,6 +471,14 @@ pub fn load_compatible(
             LAYOUT,
         ));
     }
+    if fc.soc_bins != config.soc_bins {
+        return Err(mismatch(
+            "soc_bins",
+            format!("{:?}", fc.soc_bins),
+            format!("{:?}", config.soc_bins),
+            LAYOUT,
+        ));
+    }
     if continue_training {
         const MIX: &str = "continuing its training with other settings would mix two experiments \
                            (use another qtable_path, or learning = \"off\" to only use the table)";
@@ -369,6 +495,12 @@ pub fn load_compatible(
             ("q_lhv", r0.q_lhv_j_per_kg, r1.q_lhv_j_per_kg),
             ("reward_offset", r0.offset, r1.offset),
             ("dt", r0.dt_s, r1.dt_s),
+            (
+                "distance_credit",
+                r0.distance_credit_kg_per_m,
+                r1.distance_credit_kg_per_m,
+            ),
+            ("epsilon_min", fc.epsilon_min, config.epsilon_min),
             (
                 "heuristic.speed_below_mph",
                 h0.speed_below_mph,
@@ -389,6 +521,33 @@ pub fn load_compatible(
         for (field, a, b) in reals {
             if a != b {
                 return Err(mismatch(field, num(a), num(b), MIX));
+            }
+        }
+        let texts = [
+            (
+                "epsilon_half_life",
+                opt_num(fc.epsilon_half_life),
+                opt_num(config.epsilon_half_life),
+            ),
+            (
+                "alpha_schedule",
+                alpha_schedule_json(&fc.alpha_schedule),
+                alpha_schedule_json(&config.alpha_schedule),
+            ),
+            (
+                "experience_filter",
+                str_lit(filter_str(fc.experience_filter)),
+                str_lit(filter_str(config.experience_filter)),
+            ),
+            (
+                "ecms_warm",
+                str_lit(ecms_warm_str(fc.ecms_warm)),
+                str_lit(ecms_warm_str(config.ecms_warm)),
+            ),
+        ];
+        for (field, a, b) in texts {
+            if a != b {
+                return Err(mismatch(field, a, b, MIX));
             }
         }
         if fc.name != config.name {

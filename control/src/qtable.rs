@@ -1,7 +1,7 @@
 //! The state-action value table, its action selection (greedy with a documented tie-break, epsilon-greedy) and the
 //! Q update of paper eq. 25 / Table 2 line 20.
 
-use crate::config::QConfig;
+use crate::config::{AlphaSchedule, QConfig};
 use crate::rng::SplitMix64;
 
 /// One experience step: in state `s` the action `a` was applied, reward `r` was observed, the next state is
@@ -14,12 +14,14 @@ pub struct Transition {
     pub s_next: u32,
 }
 
-/// Q values, `n_states x n_actions`, row-major (one row per state).
+/// Q values, `n_states x n_actions`, row-major (one row per state), with a visit count per cell (the number of
+/// updates the cell received; kept only by configurations that use it, see [`QConfig::tracks_visits`], else 0).
 #[derive(Debug, Clone, PartialEq)]
 pub struct QTable {
     n_states: usize,
     n_actions: usize,
     values: Vec<f64>,
+    visits: Vec<u64>,
 }
 
 impl QTable {
@@ -29,32 +31,44 @@ impl QTable {
             n_states,
             n_actions,
             values: vec![fill; n_states * n_actions],
+            visits: vec![0; n_states * n_actions],
         }
     }
 
-    /// A table from row-major values; `None` if the length is not `n_states * n_actions`.
+    /// A table from row-major values, visit counts 0; `None` if the length is not `n_states * n_actions`.
     pub fn from_values(n_states: usize, n_actions: usize, values: Vec<f64>) -> Option<Self> {
-        (values.len() == n_states * n_actions).then_some(QTable {
+        (values.len() == n_states * n_actions).then(|| QTable {
             n_states,
             n_actions,
             values,
+            visits: vec![0; n_states * n_actions],
+        })
+    }
+
+    /// The same table with these row-major visit counts; `None` if the length is not `n_states * n_actions`.
+    pub fn with_visits(mut self, visits: Vec<u64>) -> Option<Self> {
+        (visits.len() == self.values.len()).then(|| {
+            self.visits = visits;
+            self
         })
     }
 
     /// The heuristic warm start (paper Section III.B.1): 0 everywhere, then `rule.value` (1.0) in every cell whose
     /// speed-bin value < 20 mph, torque-demand-bin value > 50 N.m and action value >= 200 N.m. With the paper's
     /// configuration these are speed bins {0, 16} mph x torque bins {100, 200, 300, 400} N.m x actions 17, 18, 19
-    /// (213.2, 231.6, 250 N.m): 24 cells.
+    /// (213.2, 231.6, 250 N.m): 24 cells. With SOC bins the rule applies in every SOC bin. Visit counts stay 0.
     pub fn heuristic(config: &QConfig) -> Self {
         let h = &config.heuristic;
         let mut q = QTable::new(config.n_states(), config.n_actions(), 0.0);
         for (i, &v) in config.speed_bins_mph.iter().enumerate() {
             for (j, &t) in config.torque_bins_nm.iter().enumerate() {
                 if v < h.speed_below_mph && t > h.torque_demand_above_nm {
-                    let s = config.state_index(i, j);
-                    for (a, &em) in config.actions_nm.iter().enumerate() {
-                        if em >= h.em_torque_at_least_nm {
-                            q.set(s, a, h.value);
+                    for k in 0..config.n_soc_bins() {
+                        let s = config.state_index_soc(i, j, k);
+                        for (a, &em) in config.actions_nm.iter().enumerate() {
+                            if em >= h.em_torque_at_least_nm {
+                                q.set(s, a, h.value);
+                            }
                         }
                     }
                 }
@@ -74,6 +88,26 @@ impl QTable {
     /// All values, row-major.
     pub fn values(&self) -> &[f64] {
         &self.values
+    }
+
+    /// All visit counts, row-major.
+    pub fn visits(&self) -> &[u64] {
+        &self.visits
+    }
+
+    /// The visit counts of state `s` (one per action).
+    pub fn visits_row(&self, s: usize) -> &[u64] {
+        &self.visits[s * self.n_actions..(s + 1) * self.n_actions]
+    }
+
+    /// Visit count of a cell.
+    #[inline]
+    pub fn visit_count(&self, s: usize, a: usize) -> u64 {
+        self.visits[s * self.n_actions + a]
+    }
+
+    pub fn set_visit_count(&mut self, s: usize, a: usize, n: u64) {
+        self.visits[s * self.n_actions + a] = n;
     }
 
     /// The values of state `s` (one per action).
@@ -155,6 +189,44 @@ impl QTable {
             *q += alpha * (t.r + gamma * max_next - *q);
         }
     }
+
+    /// The same update counting visits: for each transition in order, `n(s_j,a_j) += 1`, then the update of
+    /// [`QTable::update`] with alpha = `alpha` ([`AlphaSchedule::Constant`]) or max(1 / n(s_j,a_j), min)
+    /// ([`AlphaSchedule::VisitCount`]).
+    pub fn update_counted(
+        &mut self,
+        transitions: &[Transition],
+        schedule: AlphaSchedule,
+        alpha: f64,
+        gamma: f64,
+    ) {
+        let n = self.n_actions;
+        for t in transitions {
+            let (s, a, s1) = (t.s as usize, t.a as usize, t.s_next as usize);
+            let next = &self.values[s1 * n..(s1 + 1) * n];
+            let max_next = next.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let visits = &mut self.visits[s * n + a];
+            *visits = visits.saturating_add(1);
+            let rate = match schedule {
+                AlphaSchedule::Constant => alpha,
+                AlphaSchedule::VisitCount { min } => (1.0 / *visits as f64).max(min),
+            };
+            let q = &mut self.values[s * n + a];
+            *q += rate * (t.r + gamma * max_next - *q);
+        }
+    }
+
+    /// Merge `k` samples of sum `sum` into the running mean of cell (s, a) over its visit count n:
+    /// `Q = (n Q + sum) / (n + k)`, `n += k` (nothing when k = 0). With n = 0 the cell becomes the samples' mean.
+    pub fn merge_mean(&mut self, s: usize, a: usize, sum: f64, k: u64) {
+        if k == 0 {
+            return;
+        }
+        let i = s * self.n_actions + a;
+        let n = self.visits[i];
+        self.values[i] = (n as f64 * self.values[i] + sum) / (n + k) as f64;
+        self.visits[i] = n + k;
+    }
 }
 
 #[cfg(test)]
@@ -193,6 +265,56 @@ mod tests {
         assert!((q.get(0, 1) - 1.30125).abs() < 1e-15);
         assert!((q.get(1, 0) - 1.225).abs() < 1e-15);
         assert_eq!(q.get(1, 1), 0.0);
+    }
+
+    #[test]
+    fn visit_count_alpha_over_three_transitions_by_hand() {
+        // 2 states x 2 actions, alpha = max(1/n, 0.02), gamma 0.9, Q = 0, n = 0.
+        let mut q = QTable::new(2, 2, 0.0);
+        let tr = |s, a, r, s_next| Transition { s, a, r, s_next };
+        let ep = [tr(0, 1, 1.0, 1), tr(1, 0, 2.0, 0), tr(0, 1, 1.0, 1)];
+        q.update_counted(&ep, AlphaSchedule::VisitCount { min: 0.02 }, 0.5, 0.9);
+        // j=1: n(0,1) = 1, alpha 1: Q(0,1) = 1 + 0.9 * 0 = 1
+        // j=2: n(1,0) = 1, alpha 1: Q(1,0) = 2 + 0.9 * max Q(0,.) = 2 + 0.9 = 2.9
+        // j=3: n(0,1) = 2, alpha 1/2: Q(0,1) = 1 + 0.5 (1 + 0.9 * 2.9 - 1) = 1 + 0.5 * 2.61 = 2.305
+        assert!((q.get(0, 1) - 2.305).abs() < 1e-15, "{}", q.get(0, 1));
+        assert!((q.get(1, 0) - 2.9).abs() < 1e-15);
+        assert_eq!((q.get(0, 0), q.get(1, 1)), (0.0, 0.0));
+        assert_eq!(q.visits(), &[0, 2, 1, 0]);
+        // the floor: a cell visited 99 times gets alpha max(1/100, 0.02) = 0.02 at its 100th update
+        let mut q = QTable::new(1, 1, 10.0);
+        q.set_visit_count(0, 0, 99);
+        q.update_counted(
+            &[tr(0, 0, 0.0, 0)],
+            AlphaSchedule::VisitCount { min: 0.02 },
+            0.5,
+            0.5,
+        );
+        // 10 + 0.02 (0 + 0.5 * 10 - 10) = 10 - 0.1 = 9.9
+        assert!((q.get(0, 0) - 9.9).abs() < 1e-14);
+        assert_eq!(q.visit_count(0, 0), 100);
+        // constant schedule: same values as `update`, visits counted
+        let mut a = QTable::new(2, 2, 0.0);
+        let mut b = QTable::new(2, 2, 0.0);
+        a.update(&ep, 0.5, 0.9);
+        b.update_counted(&ep, AlphaSchedule::Constant, 0.5, 0.9);
+        assert_eq!(a.values(), b.values());
+        assert_eq!(b.visits(), &[0, 2, 1, 0]);
+        assert!(
+            a.visits().iter().all(|&n| n == 0),
+            "`update` counts nothing"
+        );
+    }
+
+    #[test]
+    fn running_mean_merge() {
+        let mut q = QTable::new(1, 2, 0.0);
+        q.merge_mean(0, 0, 3.0, 2); // mean of 1 and 2 from n = 0
+        assert_eq!((q.get(0, 0), q.visit_count(0, 0)), (1.5, 2));
+        q.merge_mean(0, 0, 6.0, 1); // (2 * 1.5 + 6) / 3 = 3
+        assert_eq!((q.get(0, 0), q.visit_count(0, 0)), (3.0, 3));
+        q.merge_mean(0, 1, 9.0, 0);
+        assert_eq!((q.get(0, 1), q.visit_count(0, 1)), (0.0, 0));
     }
 
     #[test]
@@ -290,5 +412,52 @@ mod tests {
         assert_eq!(q.greedy(6, 9), 17);
         assert_eq!(q.greedy(5, 9), 9);
         assert_eq!(q.greedy(11, 9), 9);
+    }
+
+    #[test]
+    fn heuristic_cells_of_the_learning_preset() {
+        let c = QConfig::learning();
+        let q = QTable::heuristic(&c);
+        // speed bins 0, 16 mph; torque bins 100..400 N.m; actions 30..35 (200, 210, ..., 250 N.m): 48 cells at
+        // offset / (1 - gamma) = 0.02 / 0.1 = 0.2, every visit count 0
+        let mut set = Vec::new();
+        for s in 0..25 {
+            for a in 0..36 {
+                if q.get(s, a) != 0.0 {
+                    assert_eq!(q.get(s, a), 0.2);
+                    set.push((s, a));
+                }
+            }
+        }
+        let mut expected = Vec::new();
+        for sb in 0..2 {
+            for tb in 1..5 {
+                for a in 30..36 {
+                    expected.push((sb * 5 + tb, a));
+                }
+            }
+        }
+        assert_eq!(set, expected);
+        assert!((c.heuristic.value - c.reward.offset / (1.0 - c.gamma)).abs() < 1e-15);
+        assert!(q.visits().iter().all(|&n| n == 0));
+        assert_eq!(c.actions_nm[30], 200.0);
+        // greedy: 200 N.m (index 30, the maximal one nearest the default 10) where the rule applies, else 0 N.m
+        assert_eq!(q.greedy(6, 10), 30);
+        assert_eq!(q.greedy(5, 10), 10);
+        assert_eq!(c.actions_nm[10], 0.0);
+    }
+
+    #[test]
+    fn heuristic_applies_in_every_soc_bin() {
+        let mut c = QConfig::paper();
+        c.soc_bins = vec![0.4, 0.6];
+        let q = QTable::heuristic(&c);
+        assert_eq!(q.n_states(), 50);
+        // paper state 6 (16 mph, 100 N.m) is states 12 (SOC 0.4) and 13 (SOC 0.6)
+        for s in [12, 13] {
+            assert_eq!(q.row(s)[17..], [1.0, 1.0, 1.0]);
+        }
+        assert!(q.row(10).iter().all(|&v| v == 0.0), "16 mph, 0 N.m");
+        assert_eq!(q.values().iter().filter(|&&v| v == 1.0).count(), 48);
     }
 }

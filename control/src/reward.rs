@@ -6,7 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Constants of eqs. 26-28. Defaults are the paper's: S_dis = S_chg = 3, eta_dis = eta_chg = 0.95,
-/// Q_LHV = 42.6 MJ/kg, offset +1, dt = 1 s.
+/// Q_LHV = 42.6 MJ/kg, offset +1, dt = 1 s, no distance credit.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RewardParams {
     /// Discharge equivalence factor S_dis \[-\].
@@ -24,6 +24,10 @@ pub struct RewardParams {
     pub offset: f64,
     /// Supervisory time step dt \[s\] of eq. 28.
     pub dt_s: f64,
+    /// Reward per metre driven \[kg/m\] (not in the paper: 0 there): [`RewardParams::reward_at`] adds
+    /// `distance_credit * v * dt`, v the vehicle speed at the end of the step.
+    #[serde(default)]
+    pub distance_credit_kg_per_m: f64,
 }
 
 impl Default for RewardParams {
@@ -36,6 +40,7 @@ impl Default for RewardParams {
             q_lhv_j_per_kg: 42.6e6,
             offset: 1.0,
             dt_s: 1.0,
+            distance_credit_kg_per_m: 0.0,
         }
     }
 }
@@ -65,6 +70,19 @@ impl RewardParams {
     #[inline]
     pub fn reward(&self, fuel_rate_gps: f64, battery_power_w: f64) -> f64 {
         -self.equivalent_fuel_rate_kgps(fuel_rate_gps, battery_power_w) * self.dt_s + self.offset
+    }
+
+    /// Reward of one step with the distance credit: `R = offset - (m_ice + m_bat) dt + distance_credit * v * dt`,
+    /// `speed_mps` the vehicle speed at the end of the step \[m/s\]. Without a credit (the paper) this is exactly
+    /// [`RewardParams::reward`].
+    #[inline]
+    pub fn reward_at(&self, fuel_rate_gps: f64, battery_power_w: f64, speed_mps: f64) -> f64 {
+        let r = self.reward(fuel_rate_gps, battery_power_w);
+        if self.distance_credit_kg_per_m == 0.0 {
+            r
+        } else {
+            r + self.distance_credit_kg_per_m * speed_mps * self.dt_s
+        }
     }
 }
 
@@ -103,6 +121,29 @@ mod tests {
             ..RewardParams::default()
         };
         assert!(close(p2.reward(2.0, -5_000.0), 0.996_669_014_084_507));
+    }
+
+    #[test]
+    fn distance_credit_reward_by_hand() {
+        // The learning preset's constants: offset 0.020 kg, credit 3e-5 kg/m, S = 3, eta = 0.95, dt 1 s.
+        let p = crate::config::QConfig::learning().reward;
+        // 1.2 g/s, 10 kW discharge, 10 m/s at the end of the step:
+        // 0.020 - (0.0012 + 7.4128984432913e-4) + 3e-5 * 10 = 0.018058710155670870 + 0.0003 = 0.018358710155670870
+        let r = p.reward_at(1.2, 10_000.0, 10.0);
+        assert!((r - 0.018_358_710_155_670_87).abs() < 1e-15, "{r}");
+        // standing still, engine off, nothing from the battery: exactly the offset
+        assert_eq!(p.reward_at(0.0, 0.0, 0.0), 0.020);
+        // dt = 2 s doubles both the fuel and the distance terms: 0.020 - 2 * 0.002 + 2 * 3e-5 * 20 = 0.0172
+        let p2 = RewardParams { dt_s: 2.0, ..p };
+        assert!((p2.reward_at(2.0, 0.0, 20.0) - 0.0172).abs() < 1e-15);
+        // no credit (the paper): reward_at is reward, bit for bit, whatever the speed
+        let paper = RewardParams::default();
+        for v in [0.0, 13.4, -2.0] {
+            assert_eq!(
+                paper.reward_at(1.2, 10_000.0, v).to_bits(),
+                paper.reward(1.2, 10_000.0).to_bits()
+            );
+        }
     }
 
     #[test]

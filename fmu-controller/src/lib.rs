@@ -469,7 +469,10 @@ mod tests {
         assert_eq!(c.alpha_schedule, AlphaSchedule::VisitCount { min: 0.05 });
         assert_eq!(c.reward.s_chg, 2.5);
         // the others keep the preset's values
-        assert_eq!((c.gamma, c.reward.s_dis, c.epsilon_half_life), (0.9, 3.0, Some(100.0)));
+        assert_eq!(
+            (c.gamma, c.reward.s_dis, c.epsilon_half_life),
+            (0.9, 3.0, Some(100.0))
+        );
         assert_eq!((m.get_real(vr::EPSILON), m.get_real(vr::GAMMA)), (0.3, 0.9));
         // setting a value equal to its start value is explicit too
         m.set_real(vr::GAMMA, 1.0).unwrap();

@@ -8,13 +8,15 @@
 //! - [`fmi`]: FMU import.
 //! - [`system`]: plant + controller + drive-cycle reference, connected by name, stepped at 1 s.
 //! - [`training`]: the paper's learning loop over runs, seeds in parallel, checkpoints and resume.
-//! - [`commands`]: `simulate`, `train`, `evaluate`, `bench` (the CLI in `main.rs` only parses flags).
+//! - [`commands`]: `simulate`, `train`, `evaluate`, `optimal`, `bench` (the CLI in `main.rs` only parses flags).
+//! - [`reproduce`]: the paper's experiments end to end, with the report.
 
 pub mod bench;
 pub mod commands;
 pub mod error;
 pub mod fmi;
 pub mod paths;
+pub mod reproduce;
 pub mod system;
 pub mod training;
 

@@ -4,7 +4,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use hevsim::commands::{self, bench, evaluate, simulate, train};
+use hevsim::commands::{self, bench, evaluate, optimal, simulate, train};
+use hevsim::reproduce;
 
 /// Fixed-step (1 s) co-simulation of a plant FMU and the hevsim controller FMU on a drive cycle.
 #[derive(Parser)]
@@ -22,6 +23,10 @@ enum Command {
     Train(train::TrainArgs),
     /// A learned Q table on a cycle, learning off: DIR/timeseries.csv and DIR/summary.json
     Evaluate(evaluate::EvaluateArgs),
+    /// The dynamic-programming bound on a cycle, replayed through the plant FMU: DIR/dp_controls.csv, DIR/summary.json
+    Optimal(optimal::OptimalArgs),
+    /// The paper's experiments end to end: DIR/report.md, DIR/summary.json, DIR/figures/
+    Reproduce(reproduce::ReproduceArgs),
     /// Master overhead per step against a no-FMI floor, and the wall time of a training
     Bench(bench::BenchArgs),
     /// Print an FMU's model description summary
@@ -37,6 +42,8 @@ fn main() -> ExitCode {
         Command::Simulate(a) => simulate::run(a).map(|s| println!("{}", commands::describe(&s))),
         Command::Evaluate(a) => evaluate::run(a).map(|s| println!("{}", commands::describe(&s))),
         Command::Train(a) => train::run(a).map(|o| print!("{}", train::describe(&o))),
+        Command::Optimal(a) => optimal::run(a).map(|s| println!("{}", optimal::describe(&s))),
+        Command::Reproduce(a) => reproduce::run(a).map(|_| ()),
         Command::Bench(a) => bench::run(a).map(|r| print!("{}", hevsim::bench::table(&r))),
         Command::Inspect { fmu } => hevsim::Fmu::load(fmu)
             .map(|f| print!("{}", f.description().summary()))

@@ -19,7 +19,7 @@ variables! {
             .desc("EM torque command for the coming step"),
         REWARD = 11 => Var::real("reward").output().desc("Reward of the previous action (paper eq. 28)"),
         EPISODE_RETURN = 12 => Var::real("episode_return").output().desc("Sum of rewards of this run so far"),
-        R_TOT = 13 => Var::real("r_tot").output().desc("R_tot: the return an exploration run must beat (paper Table 2)"),
+        R_TOT = 13 => Var::real("r_tot").output().desc("R_tot: the return an exploration run must beat (paper Table 2; learning configuration: the last run's return, for information)"),
         ITERATION = 14 => Var::integer("iteration").output().desc("Learning iterations completed (in the Q-table file)"),
         UPDATES = 15 => Var::integer("updates").output().desc("Exploration runs accepted by the experience evaluation"),
         RUN_KIND = 16 => Var::integer("run_kind").output()

@@ -64,7 +64,10 @@ mod tests {
     #[test]
     fn mean_and_spread() {
         let (m, lo, hi) = mean_min_max(&[vec![1.0, 2.0], vec![3.0, 6.0]]);
-        assert_eq!((m, lo, hi), (vec![2.0, 4.0], vec![1.0, 2.0], vec![3.0, 6.0]));
+        assert_eq!(
+            (m, lo, hi),
+            (vec![2.0, 4.0], vec![1.0, 2.0], vec![3.0, 6.0])
+        );
         assert!((std_dev(&[1.0, 3.0]) - 2f64.sqrt()).abs() < 1e-12);
     }
 }

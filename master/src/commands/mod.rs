@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod evaluate;
+pub mod optimal;
 pub mod simulate;
 pub mod train;
 

@@ -26,6 +26,9 @@ pub struct TrainArgs {
     /// First seed
     #[arg(long, default_value_t = 1)]
     pub first_seed: u64,
+    /// Named learning configuration of the controller: paper (Table 2 literally) or learning
+    #[arg(long, default_value = "paper")]
+    pub learning_config: String,
     /// Parallel threads [default: the available cores]
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -43,7 +46,12 @@ pub fn run(args: &TrainArgs) -> Result<TrainOutcome> {
     if args.seeds == 0 {
         bail!("--seeds must be at least 1");
     }
-    let sys = load_system(&args.system)?;
+    let mut system = args.system.clone();
+    system.set.insert(
+        0,
+        format!("controller.learning_config={}", args.learning_config),
+    );
+    let sys = load_system(&system)?;
     let jobs = args
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));

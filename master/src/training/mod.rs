@@ -30,6 +30,10 @@ use checkpoint::Checkpoint;
 use curve::{CurveWriter, Greedy, Row};
 use progress::Progress;
 
+/// Iterations between the master's greedy evaluations after iteration 100, for learning configurations without
+/// Table 2's greedy run.
+pub const GREEDY_EVAL_EVERY: u64 = 10;
+
 /// What to train.
 #[derive(Debug, Clone)]
 pub struct TrainConfig {
@@ -226,6 +230,34 @@ fn train_seed(system: &mut System, st: &mut SeedState, sh: &Shared) -> Result<()
                 );
             };
             st.iteration = r.iteration as u64;
+            // A configuration without Table 2's greedy criterion run (the controller accepted the run and no greedy
+            // run follows): the master evaluates the updated table greedily itself, with learning off, so the
+            // curve still shows the greedy policy's economy. Every iteration up to 100, then every
+            // GREEDY_EVAL_EVERY and at the last; carried forward in between.
+            let no_greedy_follows = matches!(
+                r.run_kind,
+                run_kind::EXPLORATION | run_kind::ECMS_WARM_START
+            ) && r.q_updated
+                && !r.next_run_greedy;
+            if no_greedy_follows
+                && (st.iteration <= 100
+                    || st.iteration % GREEDY_EVAL_EVERY == 0
+                    || st.iteration == cfg.iterations)
+            {
+                let eval = ControllerSetup {
+                    learning: "off".into(),
+                    ..setup.clone()
+                };
+                let ev = system.run_episode(sh.feed, &eval, None).map_err(|f| {
+                    f.error.context(format!(
+                        "seed {}: greedy evaluation after iteration {}",
+                        st.seed, st.iteration
+                    ))
+                })?;
+                st.episodes += 1;
+                st.loop_seconds += ev.loop_seconds;
+                st.greedy = Some(greedy_of(&ev));
+            }
             let row = Row {
                 iteration: st.iteration,
                 seed: st.seed,

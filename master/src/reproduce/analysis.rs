@@ -1,0 +1,411 @@
+//! The numbers of the report: economies (raw and SOC-corrected), per-seed curves, convergence, the paper's tables,
+//! the DP bound and the diagnosis of the learning.
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::{Results, Trained, CYCLES};
+use crate::error::{Error, Result};
+use crate::system::metrics::Metrics;
+use crate::system::reference::{self, ReferenceFeed};
+use crate::system::{LoadedSystem, STEP};
+use crate::training::curve::Row;
+use hevsim_optimal::dp::{self, DpOptions};
+use hevsim_optimal::economy::{FuelEconomy, DEFAULT_EQUIVALENCE_EFFICIENCY};
+use hevsim_powertrain::powertrain::Powertrain;
+use hevsim_powertrain::units::G_PER_US_GALLON;
+use hevsim_report::stats;
+
+const M_PER_MILE: f64 = 1609.344;
+
+/// One run's economy: fuel only and SOC-corrected, with the SOC and net battery energy beside it.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Economy {
+    pub mpg: f64,
+    pub corrected_mpg: f64,
+    pub fuel_g: f64,
+    pub distance_m: f64,
+    pub soc_initial: f64,
+    pub soc_final: f64,
+    /// Chemical energy the battery gave (J; positive = drained): the NEC of the correction.
+    pub nec_j: f64,
+    /// |NEC| > 1 % of the fuel energy (SAE J1711).
+    pub nec_flag: bool,
+    pub time_within_2mph: f64,
+}
+
+impl Economy {
+    pub fn from_fuel(
+        pt: &Powertrain,
+        fuel_g: f64,
+        distance_m: f64,
+        soc0: f64,
+        soc1: f64,
+        tracking: f64,
+    ) -> Economy {
+        let e = FuelEconomy::from_soc(
+            pt,
+            fuel_g,
+            distance_m,
+            soc0,
+            soc1,
+            DEFAULT_EQUIVALENCE_EFFICIENCY,
+        );
+        Economy {
+            mpg: e.mpg,
+            corrected_mpg: e.corrected_mpg,
+            fuel_g,
+            distance_m,
+            soc_initial: soc0,
+            soc_final: soc1,
+            nec_j: e.battery_energy_j,
+            nec_flag: e.nec_flag,
+            time_within_2mph: tracking,
+        }
+    }
+
+    pub fn of(pt: &Powertrain, m: &Metrics) -> Economy {
+        Economy::from_fuel(
+            pt,
+            m.fuel_g,
+            m.distance_m,
+            m.soc_initial,
+            m.soc_final,
+            m.time_within_2mph,
+        )
+    }
+
+    /// The greedy run recorded in a learning-curve row (its distance follows from its mpg and fuel).
+    pub fn of_row(pt: &Powertrain, r: &Row) -> Option<Economy> {
+        let g = r.greedy?;
+        let distance = g.mpg * M_PER_MILE * g.fuel_g / G_PER_US_GALLON;
+        Some(Economy::from_fuel(
+            pt,
+            g.fuel_g,
+            distance,
+            pt.params.soc_init,
+            g.soc_final,
+            f64::NAN,
+        ))
+    }
+}
+
+/// The DP bound of one cycle: on the quasi-static model, and its control sequence replayed through the plant FMU
+/// with the driver in the loop.
+#[derive(Debug, Clone, Serialize)]
+pub struct DpResult {
+    pub cycle: String,
+    pub model: Economy,
+    pub replay: Economy,
+    pub solve_seconds: f64,
+    pub soc_points: usize,
+}
+
+/// Solves the DP on `cycle`, writes its controls (dp_controls.csv, dp_summary.json) into `out`, and replays the
+/// EM torque schedule through the system's plant FMU.
+pub fn dp_bound(
+    sys: &LoadedSystem,
+    cycle: &str,
+    soc_points: usize,
+    out: &Path,
+) -> Result<DpResult> {
+    let pt = super::model();
+    let c = reference::load_cycle(cycle)?;
+    let opts = DpOptions {
+        soc_points,
+        ..DpOptions::default()
+    };
+    let sol = dp::solve(&pt, &c, &opts).map_err(|e| Error::new(format!("DP on {cycle}: {e}")))?;
+    crate::paths::output_dir(out)?;
+    sol.write_csv(out)
+        .map_err(|e| Error::new(format!("{}: {e}", out.display())))?;
+    let e = &sol.economy;
+    let model = Economy::from_fuel(
+        &pt,
+        e.fuel_g,
+        e.distance_m,
+        sol.soc_init,
+        sol.soc_final,
+        1.0,
+    );
+    let m = replay_schedule(sys, cycle, &sol.em_torque_schedule())?;
+    Ok(DpResult {
+        cycle: cycle.into(),
+        model,
+        replay: Economy::of(&pt, &m),
+        solve_seconds: sol.solve_time_s,
+        soc_points,
+    })
+}
+
+/// Runs the plant FMU alone over `cycle` with `schedule[k]` as the EM command of step k (what `hevsim optimal`
+/// replays): the forward result of an open-loop control sequence with the driver in the loop.
+pub fn replay_schedule(sys: &LoadedSystem, cycle: &str, schedule: &[f64]) -> Result<Metrics> {
+    let c = reference::load_cycle(cycle)?;
+    let feed = ReferenceFeed::new(&c, STEP)?;
+    let md = sys.plant.description();
+    let vr = |name: &str| {
+        md.variable(name).map(|v| v.value_reference).ok_or_else(|| {
+            Error::new(format!(
+                "plant FMU has no variable {name:?} (the DP replay needs our plant)"
+            ))
+        })
+    };
+    let (v_ref, v_em) = (vr("speed_ref")?, vr("em_torque_cmd")?);
+    let outs = [
+        vr("vehicle_speed")?,
+        vr("soc")?,
+        vr("fuel_mass")?,
+        vr("distance")?,
+    ];
+    let fmi = |e: crate::fmi::FmiError| Error::from(e).context("DP replay through the plant FMU");
+    let mut p = sys.plant.instantiate("plant-dp-replay").map_err(fmi)?;
+    p.setup_experiment(None, feed.t0, Some(feed.end_time()))
+        .map_err(fmi)?;
+    p.enter_initialization_mode().map_err(fmi)?;
+    p.exit_initialization_mode().map_err(fmi)?;
+    let mut o = [0.0; 4];
+    p.get_real(&outs, &mut o).map_err(fmi)?;
+    let soc0 = o[1];
+    let (mut within, mut max_err) = (1usize, 0.0f64);
+    for k in 0..feed.steps {
+        let (v, slope) = feed.input(k, sys.wiring.feeding);
+        p.set_real(
+            &[v_ref, v_em],
+            &[v, schedule.get(k).copied().unwrap_or(0.0)],
+        )
+        .map_err(fmi)?;
+        if sys.wiring.feeding == reference::Feeding::InputDerivatives {
+            p.set_real_input_derivatives(&[v_ref], &[1], &[slope])
+                .map_err(fmi)?;
+        }
+        p.do_step(feed.time(k), STEP).map_err(fmi)?;
+        p.get_real(&outs, &mut o).map_err(fmi)?;
+        let err = (o[0] - feed.at_point[k + 1]).abs();
+        max_err = max_err.max(err);
+        within += (err <= 2.0 * 0.44704) as usize;
+    }
+    p.terminate().map_err(fmi)?;
+    Ok(Metrics {
+        mpg: if o[2] > 0.0 {
+            o[3] / M_PER_MILE / (o[2] / G_PER_US_GALLON)
+        } else {
+            f64::INFINITY
+        },
+        fuel_g: o[2],
+        distance_m: o[3],
+        soc_initial: soc0,
+        soc_final: o[1],
+        max_speed_error_mps: max_err,
+        battery_energy_net_j: f64::NAN,
+        time_within_2mph: within as f64 / (feed.steps + 1) as f64,
+        points: feed.steps + 1,
+    })
+}
+
+/// Per trained set: the per-seed curves and the figures the tables are built from.
+#[derive(Debug, Clone, Serialize)]
+pub struct SetStats {
+    pub config: String,
+    pub warm_start: String,
+    /// Greedy-policy corrected mpg per iteration, one row per seed.
+    #[serde(skip)]
+    pub corrected: Vec<Vec<f64>>,
+    #[serde(skip)]
+    pub raw: Vec<Vec<f64>>,
+    /// Greedy return (R_tot) per iteration, one row per seed.
+    #[serde(skip)]
+    pub greedy_return: Vec<Vec<f64>>,
+    #[serde(skip)]
+    pub exploration_return: Vec<Vec<f64>>,
+    /// (mean, standard deviation over seeds) of: iteration 1 and final, raw and corrected.
+    pub first_raw: (f64, f64),
+    pub first_corrected: (f64, f64),
+    pub final_raw: (f64, f64),
+    pub final_corrected: (f64, f64),
+    pub final_soc: (f64, f64),
+    /// Mean over the first 100 iterations (or all, if fewer) of the greedy corrected mpg, over seeds.
+    pub early_corrected: (f64, f64),
+    /// Iterations until the greedy corrected mpg stays at >= 99 % of: the cold start's final mean (the paper's
+    /// measure), and the set's own final; per seed (None: never).
+    pub to_99_of_cold: Vec<Option<usize>>,
+    pub to_99_of_own: Vec<Option<usize>>,
+    /// Accepted experiences per seed.
+    pub updates: Vec<u64>,
+    /// Exploration return minus the R_tot it had to beat (iterations 2..N, all seeds): min, median, max, and how
+    /// many were > 0.
+    pub gap_min: f64,
+    pub gap_median: f64,
+    pub gap_max: f64,
+    pub gap_positive: usize,
+    pub gap_count: usize,
+}
+
+pub fn mean_sd(xs: &[f64]) -> (f64, f64) {
+    (stats::mean(xs), stats::std_dev(xs))
+}
+
+fn mean_opt(xs: &[Option<usize>]) -> Option<f64> {
+    let v: Vec<f64> = xs
+        .iter()
+        .map(|x| x.map(|i| i as f64))
+        .collect::<Option<Vec<_>>>()?;
+    Some(stats::mean(&v))
+}
+
+impl SetStats {
+    fn new(tr: &Trained, pt: &Powertrain) -> SetStats {
+        let mut seeds: Vec<u64> = tr.rows.iter().map(|r| r.seed).collect();
+        seeds.sort();
+        seeds.dedup();
+        let (mut corrected, mut raw, mut greedy_return, mut exploration_return) =
+            (vec![], vec![], vec![], vec![]);
+        let mut updates = vec![];
+        let mut gaps = vec![];
+        for &s in &seeds {
+            let rows: Vec<&Row> = tr.rows.iter().filter(|r| r.seed == s).collect();
+            let ec: Vec<Option<Economy>> = rows.iter().map(|r| Economy::of_row(pt, r)).collect();
+            corrected.push(
+                ec.iter()
+                    .map(|e| e.map_or(f64::NAN, |e| e.corrected_mpg))
+                    .collect::<Vec<_>>(),
+            );
+            raw.push(
+                ec.iter()
+                    .map(|e| e.map_or(f64::NAN, |e| e.mpg))
+                    .collect::<Vec<_>>(),
+            );
+            greedy_return.push(rows.iter().map(|r| r.greedy_return).collect::<Vec<_>>());
+            exploration_return.push(
+                rows.iter()
+                    .map(|r| r.exploration_return)
+                    .collect::<Vec<_>>(),
+            );
+            updates.push(rows.last().map_or(0, |r| r.updates));
+            for w in rows.windows(2) {
+                gaps.push(w[1].exploration_return - w[0].greedy_return);
+            }
+        }
+        let col = |m: &Vec<Vec<f64>>, f: &dyn Fn(&Vec<f64>) -> f64| {
+            mean_sd(&m.iter().map(f).collect::<Vec<_>>())
+        };
+        let last = |v: &Vec<f64>| *v.last().unwrap_or(&f64::NAN);
+        let first = |v: &Vec<f64>| *v.first().unwrap_or(&f64::NAN);
+        let early = |v: &Vec<f64>| stats::mean(&v[..v.len().min(100)]);
+        let final_soc = mean_sd(
+            &seeds
+                .iter()
+                .filter_map(|&s| {
+                    tr.rows
+                        .iter()
+                        .rev()
+                        .find(|r| r.seed == s)
+                        .and_then(|r| r.greedy)
+                })
+                .map(|g| g.soc_final)
+                .collect::<Vec<_>>(),
+        );
+        gaps.sort_by(f64::total_cmp);
+        SetStats {
+            config: tr.config.clone(),
+            warm_start: tr.warm_start.clone(),
+            first_raw: col(&raw, &first),
+            first_corrected: col(&corrected, &first),
+            final_raw: col(&raw, &last),
+            final_corrected: col(&corrected, &last),
+            final_soc,
+            early_corrected: col(&corrected, &early),
+            to_99_of_cold: vec![],
+            to_99_of_own: corrected
+                .iter()
+                .map(|c| stats::iterations_to_reach(c, last(c), 0.99))
+                .collect(),
+            updates,
+            gap_min: gaps.first().copied().unwrap_or(f64::NAN),
+            gap_median: gaps.get(gaps.len() / 2).copied().unwrap_or(f64::NAN),
+            gap_max: gaps.last().copied().unwrap_or(f64::NAN),
+            gap_positive: gaps.iter().filter(|g| **g > 0.0).count(),
+            gap_count: gaps.len(),
+            corrected,
+            raw,
+            greedy_return,
+            exploration_return,
+        }
+    }
+
+    pub fn mean_to_99_of_cold(&self) -> Option<f64> {
+        mean_opt(&self.to_99_of_cold)
+    }
+    pub fn mean_to_99_of_own(&self) -> Option<f64> {
+        mean_opt(&self.to_99_of_own)
+    }
+}
+
+/// The statistics of every trained set, with the convergence measure against the cold start of the same
+/// configuration.
+pub struct RunSet {
+    pub sets: Vec<SetStats>,
+}
+
+impl RunSet {
+    pub fn new(r: &Results) -> RunSet {
+        let pt = super::model();
+        let mut sets: Vec<SetStats> = r.trained.iter().map(|t| SetStats::new(t, &pt)).collect();
+        for i in 0..sets.len() {
+            let cold = sets
+                .iter()
+                .find(|s| s.config == sets[i].config && s.warm_start == "cold")
+                .map(|s| s.final_corrected.0);
+            if let Some(target) = cold {
+                sets[i].to_99_of_cold = sets[i]
+                    .corrected
+                    .iter()
+                    .map(|c| stats::iterations_to_reach(c, target, 0.99))
+                    .collect();
+            }
+        }
+        RunSet { sets }
+    }
+
+    pub fn get(&self, config: &str, warm_start: &str) -> Option<&SetStats> {
+        self.sets
+            .iter()
+            .find(|s| s.config == config && s.warm_start == warm_start)
+    }
+}
+
+/// Mean and standard deviation over seeds of the learned tables' economy on cycle `i` of [`CYCLES`].
+pub fn eval_stats(tr: &Trained, i: usize) -> ((f64, f64), (f64, f64), (f64, f64)) {
+    let pick = |f: &dyn Fn(&Economy) -> f64| {
+        mean_sd(&tr.eval.iter().map(|c| f(&c[i])).collect::<Vec<_>>())
+    };
+    (
+        pick(&|e| e.mpg),
+        pick(&|e| e.corrected_mpg),
+        pick(&|e| e.soc_final),
+    )
+}
+
+/// The paper's numbers (Tables 3 and 4, Section IV).
+pub mod paper {
+    /// Table 3: (start, iteration 1 mpg, after 5000 iterations mpg).
+    pub const TABLE3: [(&str, f64, f64); 3] = [
+        ("cold", 36.6, 59.4),
+        ("heuristic", 42.0, 59.6),
+        ("ecms", 51.0, 59.5),
+    ];
+    /// Iterations to the converged economy: cold 800, ECMS warm start 250 (68.8 % fewer).
+    pub const ITER_COLD: f64 = 800.0;
+    pub const ITER_ECMS: f64 = 250.0;
+    /// Table 4 and Section IV: (cycle, ECMS mpg, trained Q-learning mpg).
+    pub const TABLE4: [(&str, f64, f64); 3] = [
+        ("udds", 54.6, 59.0),
+        ("wltc", 36.6, 42.5),
+        ("hwfet", 53.1, 58.3),
+    ];
+}
+
+pub fn cycle_label(cycle: &str) -> &'static str {
+    CYCLES.iter().find(|c| c.0 == cycle).map_or("?", |c| c.1)
+}

@@ -1,0 +1,292 @@
+//! `hevsim reproduce`: the paper's experiments end to end (Section IV), through the FMUs.
+//!
+//! 1. Training: cold, heuristic and ECMS warm starts on UDDS, K seeds each, for every learning configuration
+//!    (`paper` = Table 2 literally; `learning` = the configuration that learns, see control/src/config.rs).
+//! 2. Evaluation with learning off: every trained table on UDDS, WLTC Class 3b and HWFET; ECMS, adaptive ECMS and
+//!    the dynamic-programming bound on the same cycles (the DP's control sequence replayed through the plant FMU).
+//! 3. The report: DIR/report.md with the paper's tables beside ours, DIR/summary.json with the same numbers, and
+//!    the figures in DIR/figures/.
+//!
+//! Every economy is reported raw (fuel only) and SOC-corrected (net battery energy charged at the stated
+//! equivalence, `hevsim_optimal::economy`), with the final SOC beside it.
+
+pub mod analysis;
+pub mod figures;
+pub mod report;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::Args;
+use serde::Serialize;
+
+use crate::commands::{run_once, write_json, RunRequest, Summary, SystemArgs};
+use crate::error::{Error, Result};
+use crate::paths;
+use crate::system::{ControllerSetup, LoadedSystem};
+use crate::training::{self, curve, TrainConfig, TrainOutcome};
+use analysis::{Economy, RunSet};
+use hevsim_powertrain::maps::Maps;
+use hevsim_powertrain::params::PlantParams;
+use hevsim_powertrain::powertrain::Powertrain;
+
+/// The cycles of the evaluation: (built-in name, label).
+pub const CYCLES: [(&str, &str); 3] = [
+    ("udds", "UDDS"),
+    ("wltc", "WLTC Class 3b"),
+    ("hwfet", "HWFET"),
+];
+pub const WARM_STARTS: [&str; 3] = ["cold", "heuristic", "ecms"];
+
+#[derive(Debug, Clone, Args)]
+pub struct ReproduceArgs {
+    /// Learning iterations per training [default: 5000, or 200 with --quick]
+    #[arg(long)]
+    pub iterations: Option<u64>,
+    /// Seeds per warm start [default: 5, or 2 with --quick]
+    #[arg(long)]
+    pub seeds: Option<u64>,
+    /// Output folder
+    #[arg(long, default_value = "out/reproduce")]
+    pub out: PathBuf,
+    /// A small setting for CI that exercises every step (200 iterations, 2 seeds)
+    #[arg(long)]
+    pub quick: bool,
+    /// Learning configurations to train, comma-separated
+    #[arg(long, default_value = "paper,learning", value_delimiter = ',')]
+    pub configs: Vec<String>,
+    /// SOC points of the dynamic-programming grid
+    #[arg(long, default_value_t = 2001)]
+    pub dp_soc_points: usize,
+    #[command(flatten)]
+    pub system: SystemArgs,
+}
+
+/// One trained (configuration, warm start): its curves and its evaluations.
+#[derive(Debug, Clone, Serialize)]
+pub struct Trained {
+    pub config: String,
+    pub warm_start: String,
+    pub dir: PathBuf,
+    #[serde(skip)]
+    pub rows: Vec<curve::Row>,
+    pub outcome: TrainOutcome,
+    /// Per seed, per cycle: the learned table with learning off.
+    pub eval: Vec<Vec<Economy>>,
+}
+
+/// A baseline run on each cycle.
+#[derive(Debug, Clone, Serialize)]
+pub struct Baseline {
+    pub name: String,
+    pub per_cycle: Vec<Economy>,
+}
+
+/// Everything the report is made of.
+#[derive(Debug, Clone, Serialize)]
+pub struct Results {
+    pub out: PathBuf,
+    pub iterations: u64,
+    pub seeds: Vec<u64>,
+    pub configs: Vec<String>,
+    pub trained: Vec<Trained>,
+    pub baselines: Vec<Baseline>,
+    /// DP on the quasi-static model and its replay through the plant FMU, per cycle.
+    pub dp: Vec<analysis::DpResult>,
+    pub seconds: Timings,
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Timings {
+    pub training: f64,
+    pub evaluation: f64,
+    pub dp: f64,
+    pub report: f64,
+    pub total: f64,
+}
+
+fn model() -> Powertrain {
+    Powertrain::new(PlantParams::default(), Maps::embedded_arc())
+}
+
+fn system_with(args: &SystemArgs, config: &str) -> Result<LoadedSystem> {
+    let mut a = args.clone();
+    a.set.push(format!("controller.learning_config={config}"));
+    crate::commands::load_system(&a)
+}
+
+fn evaluate(
+    sys: &LoadedSystem,
+    setup: ControllerSetup,
+    cycle: &str,
+    out: &Path,
+) -> Result<(Summary, Economy)> {
+    let qtable = (!setup.qtable_path.is_empty()).then(|| PathBuf::from(&setup.qtable_path));
+    let s = run_once(
+        sys,
+        &RunRequest {
+            cycle,
+            setup,
+            qtable: qtable.as_deref(),
+            out,
+        },
+    )?;
+    let e = Economy::of(&model(), &s.metrics);
+    Ok((s, e))
+}
+
+fn setup(
+    strategy: &str,
+    warm_start: &str,
+    learning: &str,
+    seed: u64,
+    qtable: &Path,
+) -> ControllerSetup {
+    ControllerSetup {
+        strategy: strategy.into(),
+        warm_start: warm_start.into(),
+        learning: learning.into(),
+        seed: seed as i32,
+        qtable_path: qtable.display().to_string(),
+    }
+}
+
+pub fn run(args: &ReproduceArgs) -> Result<Results> {
+    let t_all = Instant::now();
+    let iterations = args
+        .iterations
+        .unwrap_or(if args.quick { 200 } else { 5000 });
+    let k = args.seeds.unwrap_or(if args.quick { 2 } else { 5 });
+    if iterations == 0 || k == 0 {
+        return Err(Error::new("--iterations and --seeds must be at least 1"));
+    }
+    let seeds: Vec<u64> = (1..=k).collect();
+    let out = &args.out;
+    paths::output_dir(out)?;
+    let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut timings = Timings::default();
+
+    // 1. Training.
+    let t = Instant::now();
+    let mut trained = Vec::new();
+    for config in &args.configs {
+        let sys = system_with(&args.system, config)?;
+        for ws in WARM_STARTS {
+            let dir = out.join("train").join(config).join(ws);
+            eprintln!(
+                "hevsim reproduce: training {config} / {ws}: {iterations} iterations x {k} seeds"
+            );
+            let cfg = TrainConfig {
+                cycle: "udds".into(),
+                warm_start: ws.into(),
+                iterations,
+                seeds: seeds.clone(),
+                jobs,
+                out: dir.clone(),
+                quiet: true,
+            };
+            let outcome = training::train(&sys, &cfg)?;
+            let rows = curve::read(&dir.join("learning_curve.csv"))?;
+            trained.push(Trained {
+                config: config.clone(),
+                warm_start: ws.into(),
+                dir,
+                rows,
+                outcome,
+                eval: Vec::new(),
+            });
+        }
+    }
+    timings.training = t.elapsed().as_secs_f64();
+
+    // 2. Evaluation, learning off.
+    let t = Instant::now();
+    for tr in &mut trained {
+        let sys = system_with(&args.system, &tr.config)?;
+        for &seed in &seeds {
+            let q = tr.dir.join(format!("qtable_seed{seed}.json"));
+            let mut per_cycle = Vec::new();
+            for (cycle, _) in CYCLES {
+                let dir = out
+                    .join("eval")
+                    .join(&tr.config)
+                    .join(&tr.warm_start)
+                    .join(format!("seed{seed}"))
+                    .join(cycle);
+                let (_, e) = evaluate(
+                    &sys,
+                    setup("qlearning", &tr.warm_start, "off", seed, &q),
+                    cycle,
+                    &dir,
+                )?;
+                per_cycle.push(e);
+            }
+            tr.eval.push(per_cycle);
+        }
+    }
+    let sys = system_with(&args.system, "paper")?;
+    let mut baselines = Vec::new();
+    for strategy in ["ecms", "aecms"] {
+        let mut per_cycle = Vec::new();
+        for (cycle, _) in CYCLES {
+            let dir = out.join("eval").join(strategy).join(cycle);
+            let (_, e) = evaluate(
+                &sys,
+                setup(strategy, "cold", "off", 1, Path::new("")),
+                cycle,
+                &dir,
+            )?;
+            per_cycle.push(e);
+        }
+        baselines.push(Baseline {
+            name: strategy.into(),
+            per_cycle,
+        });
+    }
+    timings.evaluation = t.elapsed().as_secs_f64();
+
+    // 3. The DP bound, and its replay through the plant FMU.
+    let t = Instant::now();
+    let mut dp = Vec::new();
+    for (cycle, _) in CYCLES {
+        dp.push(analysis::dp_bound(
+            &sys,
+            cycle,
+            args.dp_soc_points,
+            &out.join("dp").join(cycle),
+        )?);
+    }
+    timings.dp = t.elapsed().as_secs_f64();
+
+    // 4. Figures and the report.
+    let t = Instant::now();
+    let mut results = Results {
+        out: out.clone(),
+        iterations,
+        seeds: seeds.clone(),
+        configs: args.configs.clone(),
+        trained,
+        baselines,
+        dp,
+        seconds: timings,
+    };
+    let figs = figures::all(&results, &args.system, out)?;
+    results.seconds.report = t.elapsed().as_secs_f64();
+    results.seconds.total = t_all.elapsed().as_secs_f64();
+    let sets = RunSet::new(&results);
+    report::write(&results, &sets, &figs, out)?;
+    write_json(
+        &out.join("summary.json"),
+        &report::summary_json(&results, &sets),
+    )?;
+    eprintln!(
+        "hevsim reproduce: {} in {:.1} s (training {:.1} s, evaluation {:.1} s, DP {:.1} s, report {:.1} s)",
+        out.join("report.md").display(),
+        results.seconds.total,
+        results.seconds.training,
+        results.seconds.evaluation,
+        results.seconds.dp,
+        results.seconds.report
+    );
+    Ok(results)
+}
