@@ -1,25 +1,36 @@
 //! `Controller::step` for Q-learning performs no heap allocation (the episode buffer is preallocated).
-//! Its own test binary, with a counting global allocator and a single test, so nothing else allocates meanwhile.
+//! Its own test binary, with a global allocator that counts the allocations of each thread: the test harness's
+//! own threads may allocate meanwhile (they do on a loaded machine), and must not count.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use hevsim_control::{Controller, Observation, Settings, MPH_TO_MPS};
 
 struct Counting;
 
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+}
+
+fn allocs() -> usize {
+    ALLOCS.with(Cell::get)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -41,11 +52,11 @@ fn step_does_not_allocate() {
     let mut c = Controller::new(Settings::default()).unwrap();
     for _ in 0..3 {
         c.begin_episode().unwrap();
-        let before = ALLOCS.load(Ordering::SeqCst);
+        let before = allocs();
         for o in &obs {
             std::hint::black_box(c.step(o).unwrap());
         }
-        assert_eq!(ALLOCS.load(Ordering::SeqCst), before, "step() allocated");
+        assert_eq!(allocs(), before, "step() allocated");
         c.finish_episode(&obs[0]).unwrap();
     }
 }

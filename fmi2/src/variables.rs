@@ -222,11 +222,52 @@ pub struct ModelDescription {
     /// (start time, stop time, step size) of the DefaultExperiment, if any.
     pub default_experiment: Option<(f64, f64, f64)>,
     pub variables: &'static [Var],
+    /// Built on first use: (value reference, type) -> variable in O(1), for the hot get/set path.
+    pub index: VarIndex,
+}
+
+/// Position of each (value reference, type) in the table; `VarIndex::new()` in a `static` description.
+#[derive(Debug)]
+pub struct VarIndex(std::sync::OnceLock<Vec<[u16; 4]>>);
+
+impl VarIndex {
+    pub const fn new() -> VarIndex {
+        VarIndex(std::sync::OnceLock::new())
+    }
+}
+
+impl Default for VarIndex {
+    fn default() -> Self {
+        VarIndex::new()
+    }
+}
+
+fn type_slot(ty: VarType) -> usize {
+    match ty {
+        VarType::Real => 0,
+        VarType::Integer => 1,
+        VarType::Boolean => 2,
+        VarType::String => 3,
+    }
 }
 
 impl ModelDescription {
     pub fn variable(&self, vr: u32, ty: VarType) -> Option<&'static Var> {
-        self.variables.iter().find(|v| v.vr == vr && v.ty == ty)
+        let table = self.index.0.get_or_init(|| {
+            let n = self
+                .variables
+                .iter()
+                .map(|v| v.vr as usize + 1)
+                .max()
+                .unwrap_or(0);
+            let mut t = vec![[0u16; 4]; n];
+            for (i, v) in self.variables.iter().enumerate() {
+                t[v.vr as usize][type_slot(v.ty)] = i as u16 + 1;
+            }
+            t
+        });
+        let i = *table.get(vr as usize)?.get(type_slot(ty))?;
+        (i > 0).then(|| &self.variables[i as usize - 1])
     }
     pub fn by_name(&self, name: &str) -> Option<&'static Var> {
         self.variables.iter().find(|v| v.name == name)

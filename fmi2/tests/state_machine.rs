@@ -38,6 +38,7 @@ static MD: ModelDescription = ModelDescription {
     log_categories: hevsim_fmi2::LOG_CATEGORIES,
     default_experiment: None,
     variables: VARS,
+    index: hevsim_fmi2::variables::VarIndex::new(),
 };
 
 struct Gain {

@@ -248,12 +248,12 @@ impl Model for ControllerFmu {
     }
 
     fn get_real(&self, r: u32) -> f64 {
-        let st = self.controller.as_ref().map(|c| c.status());
+        let c = self.controller.as_ref();
         match r {
-            vr::EM_TORQUE_CMD => st.map_or(0.0, |s| s.em_torque_cmd),
-            vr::REWARD => st.map_or(0.0, |s| s.last_reward),
-            vr::EPISODE_RETURN => st.map_or(0.0, |s| s.episode_return),
-            vr::R_TOT => st.map_or(0.0, |s| s.r_tot),
+            vr::EM_TORQUE_CMD => c.map_or(0.0, |c| c.em_torque_cmd()),
+            vr::REWARD => c.map_or(0.0, |c| c.last_reward()),
+            vr::EPISODE_RETURN => c.map_or(0.0, |c| c.episode_return()),
+            vr::R_TOT => c.map_or(0.0, |c| c.r_tot()),
             _ if PRESET_REALS.contains(&r) && !self.p.explicit.contains(&r) => {
                 match QConfig::named(&self.p.learning_config) {
                     Ok(c) => preset_real(&c, r).unwrap_or(f64::NAN),
@@ -289,6 +289,7 @@ impl Model for ControllerFmu {
                 .controller
                 .as_ref()
                 .and_then(|c| c.run_kind())
+                .or(self.summary.as_ref().map(|s| s.run))
                 .map_or(-1, |k| k.code()),
             vr::SEED => self.p.seed,
             _ => pt::get_integer(&self.powertrain, r).unwrap_or(0),

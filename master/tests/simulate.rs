@@ -3,30 +3,34 @@
 mod support;
 
 use std::alloc::{GlobalAlloc, Layout, System as SystemAlloc};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use hevsim::system::reference::{self, ReferenceFeed};
 use hevsim::system::{ControllerSetup, LoadedSystem, SystemSpec, STEP};
 use support::*;
 
 struct Counting;
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+// Per thread: the harness runs other tests (and its own threads) concurrently, and their allocations must not count.
+thread_local! {
+    static COUNTING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    static ALLOCS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+fn count() {
+    if COUNTING.try_with(|c| c.get()).unwrap_or(false) {
+        let _ = ALLOCS.try_with(|a| a.set(a.get() + 1));
+    }
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
+        count();
         SystemAlloc.alloc(layout)
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         SystemAlloc.dealloc(ptr, layout)
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
+        count();
         SystemAlloc.realloc(ptr, layout, new_size)
     }
 }
@@ -245,12 +249,12 @@ fn episode_allocations_do_not_grow_with_steps() {
     let mut counts = Vec::new();
     for feed in &feeds {
         system.run_episode(feed, &setup, None).unwrap(); // warm-up
-        ALLOCS.store(0, Ordering::SeqCst);
-        COUNTING.store(true, Ordering::SeqCst);
+        ALLOCS.with(|a| a.set(0));
+        COUNTING.with(|c| c.set(true));
         let ep = system.run_episode(feed, &setup, None).unwrap();
-        COUNTING.store(false, Ordering::SeqCst);
+        COUNTING.with(|c| c.set(false));
         assert_eq!(ep.steps, feed.steps);
-        counts.push(ALLOCS.load(Ordering::SeqCst));
+        counts.push(ALLOCS.with(|a| a.get()));
     }
     assert_eq!(
         counts[0], counts[1],

@@ -68,6 +68,7 @@ pub static DESCRIPTION: ModelDescription = ModelDescription {
     log_categories: LOG_CATEGORIES,
     default_experiment: Some((0.0, 1369.0, 1.0)),
     variables: &ALL,
+    index: hevsim_fmi2::variables::VarIndex::new(),
 };
 
 /// The [`PlantParams`] field behind a plant-only Real parameter.

@@ -139,10 +139,6 @@ pub fn safe_components(name: &str) -> Result<Vec<&str>, &'static str> {
     if name.starts_with('/') {
         return Err("absolute path");
     }
-    let b = name.as_bytes();
-    if b.len() >= 2 && b[0].is_ascii_alphabetic() && b[1] == b':' {
-        return Err("the name starts with a drive letter");
-    }
     let mut parts = Vec::new();
     for part in name.split('/') {
         match part {
@@ -150,6 +146,11 @@ pub fn safe_components(name: &str) -> Result<Vec<&str>, &'static str> {
             ".." => return Err("the path has a '..' component and would escape the folder"),
             p => parts.push(p),
         }
+    }
+    // After "./" is normalised away, so that "./C:x" is refused like "C:x".
+    let b = parts.first().map_or(&[][..], |p| p.as_bytes());
+    if b.len() >= 2 && b[0].is_ascii_alphabetic() && b[1] == b':' {
+        return Err("the name starts with a drive letter");
     }
     Ok(parts)
 }
