@@ -187,3 +187,27 @@ def test_adaptive_ecms_sustains_charge(pair, udds):
     assert abs(r["soc_final"] - 0.6) < 0.02, r["soc_final"]
     fixed = fmpy_loop.run_episode(plant, controller, *udds, {"strategy": "ecms", "ecms_electric_candidate": False})
     assert abs(r["soc_final"] - 0.6) < abs(fixed["soc_final"] - 0.6)
+
+
+def test_learning_configuration_updates_every_run(pair, udds, tmp_path):
+    """learning_config = learning: no experience filter, so every run is an exploration run that updates Q."""
+    plant, controller = pair
+    q = tmp_path / "learning.json"
+    params = {"learning_config": "learning", "warm_start": "cold", "seed": 3, "qtable_path": str(q)}
+    for i in (1, 2):
+        r = fmpy_loop.run_episode(plant, controller, *udds, params)
+        assert r["run_kind"] == EXPLORATION and r["q_updated"] and not r["next_run_greedy"]
+        assert r["iteration"] == i and r["updates"] == i
+    f = read_table(q)
+    assert len(f["q"][0]["values"]) == 36 and f["config"]["gamma"] == 0.9
+    # A file learned with another layout is refused by the paper configuration, naming the file.
+    c = start_controller(controller_fmu_path(), tmp_path, {"qtable_path": str(q)})
+    with pytest.raises(FMICallException):
+        c.slave.exitInitializationMode()
+    assert "learning.json" in c.log.text() and "actions" in c.log.text(), c.log.text()
+    c.slave.freeInstance()
+
+
+def controller_fmu_path():
+    from conftest import fmu_path
+    return fmu_path("HevController")
