@@ -7,7 +7,8 @@
 //!   `hevsim reproduce ARGS` (the paper's experiments; defaults inside the binary).
 //! - `cargo xtask test`: every test. Creates the Python environment the FMU tests need (.venv, from
 //!   tests/python/requirements.txt) if it is missing or stale, builds the FMUs, runs `cargo test --workspace
-//!   --release`, then the pytest harness in tests/python against target/fmu.
+//!   --release`, the conformance suite's argument tests under valgrind, then the pytest harness in tests/python
+//!   against target/fmu.
 
 use hevsim_fmi2::ModelDescription;
 use std::io::Write;
@@ -213,6 +214,11 @@ fn run_tests(pytest_args: &[String]) -> Result<(), String> {
     run(Command::new(&cargo)
         .args(["test", "--workspace", "--release", "--no-fail-fast"])
         .env("HEVSIM_PYTHON", &py)
+        .env("HEVSIM_FMU_DIR", target_dir().join("fmu"))
+        .current_dir(root()))?;
+    // The argument tests of the conformance suite again, under valgrind's memcheck (about 10 s).
+    run(Command::new("bash")
+        .args(["tests/conformance/valgrind.sh", "arguments"])
         .env("HEVSIM_FMU_DIR", target_dir().join("fmu"))
         .current_dir(root()))?;
     run(Command::new(&py)
