@@ -8,8 +8,16 @@
 //! bookkeeping, plus (in the whole-episode figure) fmi2Reset and initialisation. Runs of (a) and (b) alternate so
 //! that drift affects both. Then the wall time of a training (default 5000 iterations, 1 seed, UDDS) through the
 //! FMUs.
+//!
+//! With the peers (issue 9), `bench/peers.py` is run with the project's Python for each strategy: a plain fmpy
+//! FMU2Slave loop in our order (which must burn the same fuel and end at the same SOC as our master, to 1e-6), an
+//! fmpy loop in libcosim's order (one-step command delay, reference held at its end-of-step value), and libcosim
+//! (libcosimpy), which must match that delayed loop to 1e-6. All figures compare step loops (`loop`) unless
+//! named `episode`. Then the cost per plant sub-step and per controller step (the floor's plant and controller
+//! replayed alone) and the wall time of `hevsim reproduce --quick`, extrapolated to the full reproduce.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::process::Command;
 use std::time::Instant;
 
 use hevsim_control::{
@@ -48,6 +56,61 @@ pub struct CaseResult {
     pub fmi_calls_per_step_ns: f64,
     pub fuel_master_g: f64,
     pub fuel_floor_g: f64,
+    pub soc_final_master: f64,
+    pub distance_master_m: f64,
+    pub mpg_master: f64,
+    /// Median step-loop time of the floor's plant alone, replaying the commands of a floor episode \[s\].
+    pub floor_plant_loop_s: f64,
+    /// Median step-loop time of the floor's controller alone, replaying the observations of a floor episode \[s\].
+    pub floor_controller_loop_s: f64,
+    /// floor_plant_loop_s / (steps * sub-steps per step) \[ns\].
+    pub plant_substep_ns: f64,
+    /// floor_controller_loop_s / steps \[ns\].
+    pub controller_step_ns: f64,
+    /// The peer masters (None: not asked for).
+    pub peers: Option<Peers>,
+}
+
+/// One peer master's figures, as `bench/peers.py` reports them, with the comparison against ours.
+#[derive(Debug, Clone, Serialize)]
+pub struct PeerResult {
+    pub name: String,
+    pub loop_median_s: f64,
+    pub loop_min_s: f64,
+    pub episode_median_s: f64,
+    pub episode_min_s: f64,
+    pub steps: usize,
+    pub fuel_g: f64,
+    pub distance_m: f64,
+    pub soc_final: f64,
+    pub mpg: f64,
+    /// (loop_median_s - floor loop) / steps \[ns\].
+    pub overhead_per_step_ns: f64,
+    /// overhead_per_step_ns / our loop overhead per step.
+    pub overhead_ratio_vs_ours: f64,
+    /// loop_median_s / our loop.
+    pub loop_ratio_vs_ours: f64,
+    /// What its trajectory is checked against (`hevsim` or a peer) and the largest of |fuel|, |SOC| differences.
+    pub reference: String,
+    pub economy_diff: f64,
+    pub equal: bool,
+}
+
+/// The peers of one strategy: the masters that ran and those that could not (with why).
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct Peers {
+    pub masters: Vec<PeerResult>,
+    pub unavailable: Vec<(String, String)>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct ReproduceResult {
+    /// `hevsim reproduce --quick` as run here \[s\] and its phases (its summary.json `seconds`).
+    pub quick_wall_s: f64,
+    pub quick_training_s: f64,
+    /// Estimate of the full reproduce: the quick run with its training scaled by (5000 * 5) / (200 * 2)
+    /// iteration-seeds \[s\].
+    pub full_estimate_s: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -68,14 +131,52 @@ pub struct BenchReport {
     pub runs: usize,
     pub cases: Vec<CaseResult>,
     pub train: Option<TrainResult>,
+    pub reproduce: Option<ReproduceResult>,
+    /// Why the peers or the reproduce timing did not run, if so.
+    pub notes: Vec<String>,
+    pub machine: Machine,
     pub target_overhead_per_step_ns: f64,
     pub target_train_s: f64,
+}
+
+/// Where the figures come from.
+#[derive(Debug, Clone, Serialize)]
+pub struct Machine {
+    pub cpu: String,
+    pub cores: usize,
+    pub os: String,
+    pub python: Option<String>,
+}
+
+fn machine(python: Option<&Path>) -> Machine {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string());
+    Machine {
+        cpu,
+        cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        os: std::env::consts::OS.to_string(),
+        python: python.map(|p| p.display().to_string()),
+    }
 }
 
 /// Target: master overhead per communication step.
 pub const TARGET_OVERHEAD_NS: f64 = 100.0;
 /// Target: 5000 iterations, 1 seed, UDDS.
 pub const TARGET_TRAIN_S: f64 = 15.0;
+/// Targets of issue 9: the fmpy loop's overhead per step over ours, its greedy Q-learning episode over ours, ours
+/// over the floor.
+pub const TARGET_FMPY_OVERHEAD_RATIO: f64 = 100.0;
+pub const TARGET_FMPY_EPISODE_RATIO: f64 = 10.0;
+pub const TARGET_FLOOR_RATIO: f64 = 1.5;
+/// Economy equality tolerance between masters (fuel \[g\] and final SOC).
+pub const EQUALITY_TOL: f64 = 1e-6;
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -156,6 +257,54 @@ impl Floor {
             .map_err(|e| err(&e))?;
         Ok((self.plant.outputs().fuel_mass, loop_s))
     }
+
+    /// The plant and the controller of one floor episode timed apart: the episode is run once, recording the
+    /// observations and commands, then the plant replays the commands and the controller the observations.
+    /// Returns (plant loop seconds, controller loop seconds).
+    fn components(&mut self, feed: &ReferenceFeed) -> Result<(f64, f64)> {
+        let err = |e: &dyn std::fmt::Display| Error::new(format!("bench floor: {e}"));
+        let obs = |p: &Plant| {
+            let o = p.outputs();
+            Observation {
+                vehicle_speed: o.vehicle_speed,
+                torque_demand: o.torque_demand,
+                soc: o.soc,
+                fuel_rate: o.fuel_rate,
+                battery_power: o.battery_power,
+            }
+        };
+        let mut observations = Vec::with_capacity(feed.steps + 1);
+        let mut cmds = Vec::with_capacity(feed.steps);
+        self.plant.reset();
+        self.controller.begin_episode().map_err(|e| err(&e))?;
+        for k in 0..feed.steps {
+            let o = obs(&self.plant);
+            let cmd = self.controller.step(&o).map_err(|e| err(&e))?;
+            observations.push(o);
+            cmds.push(cmd);
+            self.plant
+                .step(feed.time(k), feed.h, feed.at_point[k], feed.slope[k], cmd)
+                .map_err(|e| err(&e))?;
+        }
+        let last = obs(&self.plant);
+        self.controller.finish_episode(&last).map_err(|e| err(&e))?;
+        self.plant.reset();
+        let t0 = Instant::now();
+        for (k, &cmd) in cmds.iter().enumerate() {
+            self.plant
+                .step(feed.time(k), feed.h, feed.at_point[k], feed.slope[k], cmd)
+                .map_err(|e| err(&e))?;
+        }
+        let plant_s = t0.elapsed().as_secs_f64();
+        self.controller.begin_episode().map_err(|e| err(&e))?;
+        let t0 = Instant::now();
+        for o in &observations {
+            std::hint::black_box(self.controller.step(o).map_err(|e| err(&e))?);
+        }
+        let ctrl_s = t0.elapsed().as_secs_f64();
+        self.controller.finish_episode(&last).map_err(|e| err(&e))?;
+        Ok((plant_s, ctrl_s))
+    }
 }
 
 /// Benchmark settings.
@@ -165,6 +314,211 @@ pub struct BenchConfig {
     pub runs: usize,
     /// Iterations of the training benchmark (0: skip it).
     pub train_iterations: u64,
+    /// Run the peer masters through `bench/peers.py`.
+    pub peers: bool,
+    /// Measured runs per peer master (they are slower).
+    pub peer_runs: usize,
+    /// Time `hevsim reproduce --quick` (this executable) and extrapolate to the full reproduce.
+    pub reproduce: bool,
+}
+
+/// The Python that runs the peers: `$HEVSIM_PYTHON`, else `<workspace>/.venv/bin/python`, else `python3`.
+pub fn python(workspace: Option<&Path>) -> PathBuf {
+    if let Some(p) = std::env::var_os("HEVSIM_PYTHON").filter(|p| !p.is_empty()) {
+        return PathBuf::from(p);
+    }
+    if let Some(venv) = workspace
+        .map(|w| w.join(".venv/bin/python"))
+        .filter(|p| p.is_file())
+    {
+        return venv;
+    }
+    PathBuf::from("python3")
+}
+
+/// The workspace that holds `bench/peers.py`: `$HEVSIM_WORKSPACE`, else the first ancestor of the current folder
+/// or of this executable that has it, else the source tree this binary was built from.
+pub fn workspace() -> Option<PathBuf> {
+    let has = |d: &Path| d.join("bench/peers.py").is_file();
+    if let Some(w) = std::env::var_os("HEVSIM_WORKSPACE").map(PathBuf::from) {
+        return has(&w).then_some(w);
+    }
+    let starts = [
+        std::env::current_dir().ok(),
+        std::env::current_exe().ok(),
+        Some(PathBuf::from(env!("CARGO_MANIFEST_DIR"))),
+    ];
+    starts
+        .into_iter()
+        .flatten()
+        .find_map(|s| s.ancestors().find(|d| has(d)).map(Path::to_path_buf))
+}
+
+/// What `bench/peers.py` printed for one strategy, or why it could not run.
+pub fn run_peers(
+    python: &Path,
+    workspace: &Path,
+    sys: &LoadedSystem,
+    strategy: &str,
+    runs: usize,
+    cycle_csv: Option<&Path>,
+    masters: &str,
+) -> Result<serde_json::Value> {
+    let script = workspace.join("bench/peers.py");
+    let mut cmd = Command::new(python);
+    cmd.arg(&script)
+        .arg(sys.plant_path())
+        .arg(sys.controller_path())
+        .args([
+            "--strategy",
+            strategy,
+            "--runs",
+            &runs.to_string(),
+            "--masters",
+            masters,
+        ]);
+    if let Some(c) = cycle_csv {
+        cmd.arg("--cycle").arg(c);
+    }
+    let out = cmd.output().map_err(|e| {
+        Error::new(format!(
+            "cannot run {} (set HEVSIM_PYTHON to a Python with fmpy and libcosimpy): {e}",
+            python.display()
+        ))
+    })?;
+    if !out.status.success() {
+        bail!(
+            "{} {} failed ({}): {}",
+            python.display(),
+            script.display(),
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+                .lines()
+                .rev()
+                .find(|l| !l.trim().is_empty())
+                .unwrap_or("")
+                .trim()
+        );
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text
+        .lines()
+        .rev()
+        .find(|l| l.starts_with('{'))
+        .unwrap_or("");
+    serde_json::from_str(line).map_err(|e| {
+        Error::new(format!(
+            "{} printed no JSON ({e}): {}",
+            script.display(),
+            String::from_utf8_lossy(&out.stderr).trim()
+        ))
+    })
+}
+
+fn num(v: &serde_json::Value, k: &str) -> f64 {
+    v.get(k)
+        .and_then(serde_json::Value::as_f64)
+        .unwrap_or(f64::NAN)
+}
+
+/// The masters of one peers.py report, checked and compared with our figures of `case`.
+fn peers_of(json: &serde_json::Value, case: &CaseResult, steps: usize) -> Peers {
+    let mut p = Peers::default();
+    let ours_overhead = case.loop_overhead_per_step_ns;
+    let masters = json.get("masters").cloned().unwrap_or_default();
+    let get = |name: &str| masters.get(name);
+    for (name, reference) in [
+        ("fmpy", "hevsim"),
+        ("fmpy_delayed", "hevsim (different order: not compared)"),
+        ("libcosim", "fmpy_delayed"),
+    ] {
+        let Some(m) = get(name) else { continue };
+        let (fuel, soc) = (num(m, "fuel_g"), num(m, "soc_final"));
+        let diff = match reference {
+            "hevsim" => Some(
+                (fuel - case.fuel_master_g)
+                    .abs()
+                    .max((soc - case.soc_final_master).abs()),
+            ),
+            "fmpy_delayed" => get("fmpy_delayed").map(|r| {
+                (fuel - num(r, "fuel_g"))
+                    .abs()
+                    .max((soc - num(r, "soc_final")).abs())
+            }),
+            _ => None,
+        };
+        let loop_s = num(m, "loop_median_s");
+        let overhead = (loop_s - case.floor_loop_s) / steps as f64 * 1e9;
+        p.masters.push(PeerResult {
+            name: name.into(),
+            loop_median_s: loop_s,
+            loop_min_s: num(m, "loop_min_s"),
+            episode_median_s: num(m, "episode_median_s"),
+            episode_min_s: num(m, "episode_min_s"),
+            steps: m
+                .get("steps")
+                .and_then(serde_json::Value::as_u64)
+                .unwrap_or(0) as usize,
+            fuel_g: fuel,
+            distance_m: num(m, "distance_m"),
+            soc_final: soc,
+            mpg: num(m, "mpg"),
+            overhead_per_step_ns: overhead,
+            overhead_ratio_vs_ours: overhead / ours_overhead,
+            loop_ratio_vs_ours: loop_s / case.master_loop_s,
+            reference: reference.into(),
+            economy_diff: diff.unwrap_or(f64::NAN),
+            equal: diff.is_some_and(|d| d <= EQUALITY_TOL),
+        });
+    }
+    if let Some(errs) = json.get("errors").and_then(serde_json::Value::as_object) {
+        for (k, v) in errs {
+            p.unavailable
+                .push((k.clone(), v.as_str().unwrap_or_default().to_string()));
+        }
+    }
+    p
+}
+
+/// Time `hevsim reproduce --quick` (this executable) in a temporary folder.
+fn time_reproduce(sys: &LoadedSystem) -> Result<ReproduceResult> {
+    let exe = std::env::current_exe()
+        .map_err(|e| Error::new(format!("bench: cannot find this executable: {e}")))?;
+    let dir = tempfile::tempdir()
+        .map_err(|e| Error::new(format!("bench: cannot create a temporary folder: {e}")))?;
+    let t = Instant::now();
+    let out = Command::new(&exe)
+        .arg("reproduce")
+        .arg("--quick")
+        .arg("--out")
+        .arg(dir.path())
+        .arg("--plant")
+        .arg(sys.plant_path())
+        .arg("--controller")
+        .arg(sys.controller_path())
+        .output()
+        .map_err(|e| Error::new(format!("bench: cannot run {}: {e}", exe.display())))?;
+    let wall = t.elapsed().as_secs_f64();
+    if !out.status.success() {
+        bail!(
+            "hevsim reproduce --quick failed ({}): {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let training = std::fs::read_to_string(dir.path().join("summary.json"))
+        .ok()
+        .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
+        .and_then(|v| {
+            v.pointer("/seconds/training")
+                .and_then(serde_json::Value::as_f64)
+        })
+        .unwrap_or(wall);
+    Ok(ReproduceResult {
+        quick_wall_s: wall,
+        quick_training_s: training,
+        full_estimate_s: wall - training + training * (5000.0 * 5.0) / (200.0 * 2.0),
+    })
 }
 
 /// Run the benchmark on `sys` (which must be our HevPlant and HevController: the floor is their Rust code).
@@ -180,6 +534,10 @@ pub fn run(sys: &LoadedSystem, cfg: &BenchConfig) -> Result<BenchReport> {
     let maps_dir = sys.plant.extracted_dir().join("resources");
     let mut system = sys.instantiate("-bench")?;
     let mut cases = Vec::new();
+    let mut notes = Vec::new();
+    let ws = workspace();
+    let py = python(ws.as_deref());
+    let substeps = (STEP / PlantParams::default().substep).round().max(1.0);
     for (name, strategy) in [
         ("qlearning greedy (cold table)", "qlearning"),
         ("ecms", "ecms"),
@@ -193,7 +551,9 @@ pub fn run(sys: &LoadedSystem, cfg: &BenchConfig) -> Result<BenchReport> {
         };
         let mut floor = Floor::new(&maps_dir, strategy == "ecms")?;
         let (mut me, mut ml, mut fe, mut fl, mut bl) = (vec![], vec![], vec![], vec![], vec![]);
+        let (mut fp, mut fc) = (vec![], vec![]);
         let (mut fuel_m, mut fuel_f) = (0.0, 0.0);
+        let mut metrics = None;
         for r in 0..runs + 3 {
             let t = Instant::now();
             let ep = system
@@ -204,14 +564,18 @@ pub fn run(sys: &LoadedSystem, cfg: &BenchConfig) -> Result<BenchReport> {
             let (fuel, f_loop) = floor.episode(&feed)?;
             let f_total = t.elapsed().as_secs_f64();
             let b_loop = system.run_bare_episode(&feed, &setup)?;
+            let (p_loop, c_loop) = floor.components(&feed)?;
             fuel_m = ep.metrics.fuel_g;
             fuel_f = fuel;
+            metrics = Some(ep.metrics);
             if r >= 3 {
                 me.push(m_total);
                 ml.push(ep.loop_seconds);
                 fe.push(f_total);
                 fl.push(f_loop);
                 bl.push(b_loop);
+                fp.push(p_loop);
+                fc.push(c_loop);
             }
         }
         if (fuel_m - fuel_f).abs() > 1e-9 {
@@ -219,9 +583,11 @@ pub fn run(sys: &LoadedSystem, cfg: &BenchConfig) -> Result<BenchReport> {
                 "bench {name}: the master burnt {fuel_m} g, the floor {fuel_f} g: they do not run the same model"
             );
         }
+        let m = metrics.expect("at least one run");
         let steps = feed.steps as f64;
         let (me, ml, fe, fl, bl) = (median(me), median(ml), median(fe), median(fl), median(bl));
-        cases.push(CaseResult {
+        let (fp, fc) = (median(fp), median(fc));
+        let mut case = CaseResult {
             name: name.into(),
             master_episode_s: me,
             floor_episode_s: fe,
@@ -234,7 +600,41 @@ pub fn run(sys: &LoadedSystem, cfg: &BenchConfig) -> Result<BenchReport> {
             fmi_calls_per_step_ns: (bl - fl) / steps * 1e9,
             fuel_master_g: fuel_m,
             fuel_floor_g: fuel_f,
-        });
+            soc_final_master: m.soc_final,
+            distance_master_m: m.distance_m,
+            mpg_master: m.mpg,
+            floor_plant_loop_s: fp,
+            floor_controller_loop_s: fc,
+            plant_substep_ns: fp / (steps * substeps) * 1e9,
+            controller_step_ns: fc / steps * 1e9,
+            peers: None,
+        };
+        if cfg.peers {
+            match &ws {
+                None => notes.push(format!(
+                    "peers ({name}): bench/peers.py not found (run from the workspace or set HEVSIM_WORKSPACE)"
+                )),
+                Some(w) => match run_peers(
+                    &py,
+                    w,
+                    sys,
+                    strategy,
+                    cfg.peer_runs.max(1),
+                    None,
+                    "fmpy,fmpy_delayed,libcosim",
+                ) {
+                    Ok(j) => {
+                        let p = peers_of(&j, &case, feed.steps);
+                        for (m, why) in &p.unavailable {
+                            notes.push(format!("peers ({name}): {m} did not run: {why}"));
+                        }
+                        case.peers = Some(p);
+                    }
+                    Err(e) => notes.push(format!("peers ({name}): {e}")),
+                },
+            }
+        }
+        cases.push(case);
     }
     drop(system);
     let train = if cfg.train_iterations > 0 {
@@ -263,12 +663,26 @@ pub fn run(sys: &LoadedSystem, cfg: &BenchConfig) -> Result<BenchReport> {
     } else {
         None
     };
+    let reproduce = if cfg.reproduce {
+        match time_reproduce(sys) {
+            Ok(r) => Some(r),
+            Err(e) => {
+                notes.push(format!("reproduce: {e}"));
+                None
+            }
+        }
+    } else {
+        None
+    };
     Ok(BenchReport {
         cycle: "udds".into(),
         steps: feed.steps,
         runs,
         cases,
         train,
+        reproduce,
+        notes,
+        machine: machine(cfg.peers.then_some(py.as_path())),
         target_overhead_per_step_ns: TARGET_OVERHEAD_NS,
         target_train_s: TARGET_TRAIN_S,
     })
@@ -323,6 +737,19 @@ pub fn table(r: &BenchReport) -> String {
         "target: master overhead <= {} ns per step\n",
         r.target_overhead_per_step_ns
     ));
+    s.push_str(&peers_table(r));
+    s.push_str("cost of the models (floor, replayed alone):\n");
+    for c in &r.cases {
+        s.push_str(&format!(
+            "  {:<30} plant {:.1} ns per sub-step ({:.3} ms per episode), controller {:.1} ns per step ({:.3} ms \
+             per episode)\n",
+            c.name,
+            c.plant_substep_ns,
+            c.floor_plant_loop_s * 1e3,
+            c.controller_step_ns,
+            c.floor_controller_loop_s * 1e3
+        ));
+    }
     if let Some(t) = &r.train {
         s.push_str(&format!(
             "training {} iterations, {} seed, UDDS, through the FMUs: {:.2} s ({} episodes, {:.3} ms per episode, of \
@@ -335,6 +762,165 @@ pub fn table(r: &BenchReport) -> String {
             t.loops_s / t.episodes.max(1) as f64 * 1e3,
             r.target_train_s
         ));
+    }
+    if let Some(p) = &r.reproduce {
+        s.push_str(&format!(
+            "reproduce --quick: {:.1} s (training {:.1} s); full reproduce estimated at {:.0} s ({:.1} min: training \
+             scaled by 5000 x 5 / (200 x 2) iteration-seeds)\n",
+            p.quick_wall_s,
+            p.quick_training_s,
+            p.full_estimate_s,
+            p.full_estimate_s / 60.0
+        ));
+    }
+    for n in &r.notes {
+        s.push_str(&format!("note: {n}\n"));
+    }
+    s.push_str(&format!(
+        "machine: {}, {} cores, {}\n",
+        r.machine.cpu, r.machine.cores, r.machine.os
+    ));
+    s
+}
+
+fn pass(ok: bool) -> &'static str {
+    if ok {
+        "PASS"
+    } else {
+        "FAIL"
+    }
+}
+
+/// The peer comparison: per strategy, every master's step-loop time, overhead per step over the floor, ratios to
+/// ours, and the economy check; then the targets.
+fn peers_table(r: &BenchReport) -> String {
+    if r.cases.iter().all(|c| c.peers.is_none()) {
+        return String::new();
+    }
+    let mut s = format!(
+        "\npeer masters, {} ({} steps), median step loop [ms] and overhead per step over the floor [ns]:\n\
+         {:<30} {:<14} {:>9} {:>10} {:>11} {:>9} {:>10} {:>10}  {}\n",
+        r.cycle,
+        r.steps,
+        "case",
+        "master",
+        "loop ms",
+        "episode ms",
+        "ovh ns/step",
+        "x floor",
+        "ovh/ours",
+        "loop/ours",
+        "economy (fuel, SOC to 1e-6)"
+    );
+    let mut targets = Vec::new();
+    for c in &r.cases {
+        let Some(p) = &c.peers else { continue };
+        let ours = |label: &str, loop_s: f64, ep: f64, ovh: f64, eco: String| {
+            format!(
+                "{:<30} {:<14} {:>9.3} {:>10.3} {:>11.1} {:>9.3} {:>10} {:>10}  {}\n",
+                c.name,
+                label,
+                loop_s * 1e3,
+                ep * 1e3,
+                ovh,
+                loop_s / c.floor_loop_s,
+                "",
+                "",
+                eco
+            )
+        };
+        s.push_str(&ours(
+            "hevsim",
+            c.master_loop_s,
+            c.master_episode_s,
+            c.loop_overhead_per_step_ns,
+            format!(
+                "fuel {:.6} g, SOC {:.6}",
+                c.fuel_master_g, c.soc_final_master
+            ),
+        ));
+        s.push_str(&ours(
+            "floor",
+            c.floor_loop_s,
+            c.floor_episode_s,
+            0.0,
+            format!(
+                "= hevsim to 1e-9 g: {}",
+                pass((c.fuel_master_g - c.fuel_floor_g).abs() <= 1e-9)
+            ),
+        ));
+        for m in &p.masters {
+            let eco = if m.economy_diff.is_nan() {
+                format!(
+                    "fuel {:.6} g, SOC {:.6} (other order)",
+                    m.fuel_g, m.soc_final
+                )
+            } else {
+                format!(
+                    "vs {}: {:.1e} {}",
+                    m.reference,
+                    m.economy_diff,
+                    pass(m.equal)
+                )
+            };
+            s.push_str(&format!(
+                "{:<30} {:<14} {:>9.3} {:>10.3} {:>11.1} {:>9.3} {:>10.1} {:>10.2}  {}\n",
+                c.name,
+                m.name,
+                m.loop_median_s * 1e3,
+                m.episode_median_s * 1e3,
+                m.overhead_per_step_ns,
+                m.loop_median_s / c.floor_loop_s,
+                m.overhead_ratio_vs_ours,
+                m.loop_ratio_vs_ours,
+                eco
+            ));
+        }
+        let find = |n: &str| p.masters.iter().find(|m| m.name == n);
+        if let Some(f) = find("fmpy") {
+            targets.push(format!(
+                "{}: fmpy overhead / ours = {:.0} (target >= {}) {}",
+                c.name,
+                f.overhead_ratio_vs_ours,
+                TARGET_FMPY_OVERHEAD_RATIO,
+                pass(f.overhead_ratio_vs_ours >= TARGET_FMPY_OVERHEAD_RATIO)
+            ));
+            if c.name.starts_with("qlearning") {
+                targets.push(format!(
+                    "{}: fmpy loop / ours = {:.1} (target >= {}) {}",
+                    c.name,
+                    f.loop_ratio_vs_ours,
+                    TARGET_FMPY_EPISODE_RATIO,
+                    pass(f.loop_ratio_vs_ours >= TARGET_FMPY_EPISODE_RATIO)
+                ));
+            }
+        }
+        if let Some(l) = find("libcosim") {
+            targets.push(format!(
+                "{}: libcosim overhead / ours = {:.1} (target > 1) {}",
+                c.name,
+                l.overhead_ratio_vs_ours,
+                pass(l.overhead_ratio_vs_ours > 1.0)
+            ));
+        }
+        let x = c.master_loop_s / c.floor_loop_s;
+        targets.push(format!(
+            "{}: ours / floor = {:.3} step loop, {:.3} whole episode (target <= {}) {}",
+            c.name,
+            x,
+            c.master_episode_s / c.floor_episode_s,
+            TARGET_FLOOR_RATIO,
+            pass(x <= TARGET_FLOOR_RATIO)
+        ));
+    }
+    s.push_str(
+        "  hevsim/fmpy: Gauss-Seidel, controller first, reference v(t) + slope; fmpy_delayed/libcosim: Jacobi \
+         (libcosim's fixed-step algorithm), command applied one step later, reference v(t+h) held; ovh = (loop - \
+         floor loop) / steps; episode = loop + per-run set-up (libcosim: building the execution, it has no reset)\n",
+    );
+    s.push_str("targets:\n");
+    for t in targets {
+        s.push_str(&format!("  {t}\n"));
     }
     s
 }

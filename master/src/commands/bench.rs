@@ -1,4 +1,5 @@
-//! `hevsim bench`: master overhead per step and training wall time (see [`crate::bench`]).
+//! `hevsim bench`: master overhead per step against the no-FMI floor and the peer masters (fmpy, libcosim), model
+//! costs, training and reproduce wall times (see [`crate::bench`]).
 
 use std::path::PathBuf;
 
@@ -16,6 +17,15 @@ pub struct BenchArgs {
     /// Iterations of the training benchmark (1 seed, UDDS); 0 skips it
     #[arg(long, default_value_t = 5000)]
     pub train_iterations: u64,
+    /// Measured episodes per peer master (bench/peers.py: fmpy, fmpy in libcosim's order, libcosim)
+    #[arg(long, default_value_t = 11)]
+    pub peer_runs: usize,
+    /// Skip the peer masters
+    #[arg(long)]
+    pub no_peers: bool,
+    /// Skip timing `hevsim reproduce --quick` (and its extrapolation to the full reproduce)
+    #[arg(long)]
+    pub no_reproduce: bool,
     /// Also write the figures as JSON
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
@@ -30,6 +40,9 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport> {
         &BenchConfig {
             runs: args.runs,
             train_iterations: args.train_iterations,
+            peers: !args.no_peers,
+            peer_runs: args.peer_runs,
+            reproduce: !args.no_reproduce,
         },
     )?;
     if let Some(p) = &args.json {
