@@ -241,7 +241,7 @@ fn train_seed(system: &mut System, st: &mut SeedState, sh: &Shared) -> Result<()
                 && !r.next_run_greedy;
             if no_greedy_follows
                 && (st.iteration <= 100
-                    || st.iteration % GREEDY_EVAL_EVERY == 0
+                    || st.iteration.is_multiple_of(GREEDY_EVAL_EVERY)
                     || st.iteration == cfg.iterations)
             {
                 let eval = ControllerSetup {
