@@ -1,42 +1,14 @@
 //! End-to-end `hevsim simulate` and `hevsim evaluate` on our FMUs, and the master's step loop through the library.
 
+mod counting_alloc;
 mod support;
-
-use std::alloc::{GlobalAlloc, Layout, System as SystemAlloc};
 
 use hevsim::system::reference::{self, ReferenceFeed};
 use hevsim::system::{ControllerSetup, LoadedSystem, SystemSpec, STEP};
 use support::*;
 
-struct Counting;
-// Per thread: the harness runs other tests (and its own threads) concurrently, and their allocations must not count.
-thread_local! {
-    static COUNTING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
-    static ALLOCS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
-}
-
-fn count() {
-    if COUNTING.try_with(|c| c.get()).unwrap_or(false) {
-        let _ = ALLOCS.try_with(|a| a.set(a.get() + 1));
-    }
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        SystemAlloc.alloc(layout)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        SystemAlloc.dealloc(ptr, layout)
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        SystemAlloc.realloc(ptr, layout, new_size)
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: counting_alloc::Counting = counting_alloc::Counting;
 
 #[test]
 fn simulate_ecms_on_udds() {
@@ -249,12 +221,10 @@ fn episode_allocations_do_not_grow_with_steps() {
     let mut counts = Vec::new();
     for feed in &feeds {
         system.run_episode(feed, &setup, None).unwrap(); // warm-up
-        ALLOCS.with(|a| a.set(0));
-        COUNTING.with(|c| c.set(true));
-        let ep = system.run_episode(feed, &setup, None).unwrap();
-        COUNTING.with(|c| c.set(false));
+        let (ep, n) =
+            counting_alloc::allocations_of(|| system.run_episode(feed, &setup, None).unwrap());
         assert_eq!(ep.steps, feed.steps);
-        counts.push(ALLOCS.with(|a| a.get()));
+        counts.push(n);
     }
     assert_eq!(
         counts[0], counts[1],
