@@ -502,9 +502,10 @@ fn check_pointers<M: Model>(
     true
 }
 
-/// Checks every (vr, value) first and applies them only if all are valid, so a rejected call changes nothing.
+/// Checks every (vr, value) first, against the table and then with the model's own `check_*`, and applies them only
+/// if all are valid, so a refused call changes nothing.
 #[allow(clippy::too_many_arguments)]
-unsafe fn set_values<M: Model, T: Copy, O: Default>(
+unsafe fn set_values<M: Model, T: Copy>(
     c: fmi2Component,
     func: &str,
     ty: VarType,
@@ -512,9 +513,8 @@ unsafe fn set_values<M: Model, T: Copy, O: Default>(
     n: usize,
     values: *const T,
     check: impl Fn(&Var, T) -> Result<(), String>,
+    model_check: impl Fn(&M, u32, T) -> Result<(), String>,
     apply: impl Fn(&mut M, u32, T) -> Result<(), String>,
-    read: impl Fn(&M, u32) -> O,
-    restore: impl Fn(&mut M, u32, &O),
 ) -> fmi2Status {
     call::<M>(c, func, SETTABLE, |inst| {
         if !check_pointers(inst, func, n, vr, values as *const c_void) {
@@ -544,36 +544,19 @@ unsafe fn set_values<M: Model, T: Copy, O: Default>(
                     ),
                 );
             }
-            if let Err(msg) = check(var, v) {
+            if let Err(msg) = check(var, v).and_then(|()| model_check(&inst.model, r, v)) {
                 return fail(inst, func, &format!("{}: {msg}", var.name));
             }
         }
-        // The model may still refuse a value (e.g. a String it cannot parse). With one value nothing has changed
-        // then; with several, the ones applied before it are put back to the values read before, so a refused call changes nothing.
-        if n == 1 {
-            return match apply(&mut inst.model, vrs[0], vals[0]) {
-                Ok(()) => fmi2OK,
-                Err(msg) => fail(inst, func, &msg),
-            };
-        }
-        // Up to 16 old values on the stack: a master setting several inputs per step allocates nothing.
-        let mut stack: [O; 16] = Default::default();
-        let heap: Vec<O>;
-        let before: &[O] = if n <= stack.len() {
-            for (slot, &r) in stack.iter_mut().zip(vrs) {
-                *slot = read(&inst.model, r);
-            }
-            &stack[..n]
-        } else {
-            heap = vrs.iter().map(|&r| read(&inst.model, r)).collect();
-            &heap
-        };
-        for (k, (&r, &v)) in vrs.iter().zip(vals).enumerate() {
+        for (&r, &v) in vrs.iter().zip(vals) {
+            // The model accepted every value in its check: a refusal now is a bug of the model, reported as such.
             if let Err(msg) = apply(&mut inst.model, r, v) {
-                for (&done, old) in vrs[..k].iter().zip(before.iter()).rev() {
-                    restore(&mut inst.model, done, old);
-                }
-                return fail(inst, func, &msg);
+                inst.state = State::Error;
+                return fail(
+                    inst,
+                    func,
+                    &format!("internal error: the model refused a value it had accepted: {msg}"),
+                );
             }
         }
         fmi2OK
@@ -699,7 +682,7 @@ pub unsafe fn set_real<M: Model>(
     n: usize,
     v: *const f64,
 ) -> fmi2Status {
-    set_values::<M, f64, _>(
+    set_values::<M, f64>(
         c,
         "fmi2SetReal",
         VarType::Real,
@@ -707,9 +690,8 @@ pub unsafe fn set_real<M: Model>(
         n,
         v,
         check_real,
+        |m, r, x| m.check_real(r, x),
         |m, r, x| m.set_real(r, x),
-        |m, r| m.get_real(r),
-        |m, r, x| drop(m.set_real(r, *x)),
     )
 }
 /// # Safety
@@ -720,7 +702,7 @@ pub unsafe fn set_integer<M: Model>(
     n: usize,
     v: *const i32,
 ) -> fmi2Status {
-    set_values::<M, i32, _>(
+    set_values::<M, i32>(
         c,
         "fmi2SetInteger",
         VarType::Integer,
@@ -728,9 +710,8 @@ pub unsafe fn set_integer<M: Model>(
         n,
         v,
         check_integer,
+        |m, r, x| m.check_integer(r, x),
         |m, r, x| m.set_integer(r, x),
-        |m, r| m.get_integer(r),
-        |m, r, x| drop(m.set_integer(r, *x)),
     )
 }
 /// # Safety
@@ -741,7 +722,7 @@ pub unsafe fn set_boolean<M: Model>(
     n: usize,
     v: *const fmi2Boolean,
 ) -> fmi2Status {
-    set_values::<M, fmi2Boolean, _>(
+    set_values::<M, fmi2Boolean>(
         c,
         "fmi2SetBoolean",
         VarType::Boolean,
@@ -749,9 +730,8 @@ pub unsafe fn set_boolean<M: Model>(
         n,
         v,
         |_, _| Ok(()),
+        |m, r, x| m.check_boolean(r, x != 0),
         |m, r, x| m.set_boolean(r, x != 0),
-        |m, r| m.get_boolean(r),
-        |m, r, x| drop(m.set_boolean(r, *x)),
     )
 }
 /// # Safety
@@ -762,7 +742,7 @@ pub unsafe fn set_string<M: Model>(
     n: usize,
     v: *const fmi2String,
 ) -> fmi2Status {
-    set_values::<M, fmi2String, _>(
+    set_values::<M, fmi2String>(
         c,
         "fmi2SetString",
         VarType::String,
@@ -773,9 +753,8 @@ pub unsafe fn set_string<M: Model>(
             Some(_) => Ok(()),
             None => Err("string is null or not UTF-8".into()),
         },
+        |m, r, p| m.check_string(r, c_str(p).unwrap_or("")),
         |m, r, p| m.set_string(r, c_str(p).unwrap_or("")),
-        |m, r| m.get_string(r),
-        |m, r, x: &String| drop(m.set_string(r, x)),
     )
 }
 

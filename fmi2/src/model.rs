@@ -31,6 +31,22 @@ pub trait Model: Sized + Send + 'static {
     fn instantiate(ctx: &InstantiateContext, log: &Logger) -> Result<Self, String>;
 
     fn get_real(&self, vr: u32) -> f64;
+
+    /// A value the model would refuse (the table's checks passed already). Called for every value of an
+    /// fmi2Set* call before any is applied, so that a refused call changes nothing; `set_*` must then accept it.
+    fn check_real(&self, _vr: u32, _value: f64) -> Result<(), String> {
+        Ok(())
+    }
+    fn check_integer(&self, _vr: u32, _value: i32) -> Result<(), String> {
+        Ok(())
+    }
+    fn check_boolean(&self, _vr: u32, _value: bool) -> Result<(), String> {
+        Ok(())
+    }
+    fn check_string(&self, _vr: u32, _value: &str) -> Result<(), String> {
+        Ok(())
+    }
+
     fn set_real(&mut self, vr: u32, value: f64) -> Result<(), String>;
     fn get_integer(&self, _vr: u32) -> i32 {
         0

@@ -341,6 +341,15 @@ impl Model for ControllerFmu {
         }
     }
 
+    /// The controller's own strings are checked at fmi2ExitInitializationMode (they combine); the powertrain's
+    /// `split` is checked here.
+    fn check_string(&self, r: u32, v: &str) -> Result<(), String> {
+        match pt::set_string(&mut self.powertrain.clone(), r, v) {
+            Some(result) => result,
+            None => Ok(()),
+        }
+    }
+
     fn set_string(&mut self, r: u32, v: &str) -> Result<(), String> {
         if let Some(f) = self.string_field(r) {
             *f = v.to_owned();

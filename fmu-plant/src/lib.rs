@@ -145,6 +145,13 @@ impl Model for PlantFmu {
         pt::get_string(&self.params, r).unwrap_or("").to_owned()
     }
 
+    fn check_string(&self, r: u32, v: &str) -> Result<(), String> {
+        match pt::set_string(&mut self.params.clone(), r, v) {
+            Some(result) => result,
+            None => Err(format!("String value reference {r} is not settable")),
+        }
+    }
+
     fn set_string(&mut self, r: u32, v: &str) -> Result<(), String> {
         pt::set_string(&mut self.params, r, v)
             .ok_or(format!("String value reference {r} is not settable"))??;
