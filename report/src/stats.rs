@@ -33,6 +33,22 @@ pub fn std_dev(xs: &[f64]) -> f64 {
     (xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (xs.len() - 1) as f64).sqrt()
 }
 
+/// Trailing mean over `window` values (fewer at the start): the greedy policy's economy jumps from one
+/// iteration to the next, and convergence is judged on this smoothed curve.
+pub fn trailing_mean(curve: &[f64], window: usize) -> Vec<f64> {
+    let w = window.max(1);
+    let mut out = Vec::with_capacity(curve.len());
+    let mut sum = 0.0;
+    for i in 0..curve.len() {
+        sum += curve[i];
+        if i >= w {
+            sum -= curve[i - w];
+        }
+        out.push(sum / (i + 1).min(w) as f64);
+    }
+    out
+}
+
 /// Iterations to converge: the first iteration (1-based) from which the economy stays at or above `fraction` of
 /// `target` for the rest of the run, or `None` if it never does. "Stays" rather than "first touches", so a single
 /// lucky iteration does not count as convergence.
@@ -59,6 +75,14 @@ mod tests {
         assert_eq!(iterations_to_reach(&c, 100.0, 0.99), Some(4));
         assert_eq!(iterations_to_reach(&c, 200.0, 0.99), None);
         assert_eq!(iterations_to_reach(&[100.0], 100.0, 0.99), Some(1));
+    }
+
+    #[test]
+    fn trailing_mean_averages_the_last_values() {
+        assert_eq!(
+            trailing_mean(&[1.0, 3.0, 5.0, 7.0], 2),
+            vec![1.0, 2.0, 4.0, 6.0]
+        );
     }
 
     #[test]

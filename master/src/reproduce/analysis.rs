@@ -225,10 +225,16 @@ pub struct SetStats {
     pub final_raw: (f64, f64),
     pub final_corrected: (f64, f64),
     pub final_soc: (f64, f64),
+    /// The smoothed final corrected mpg (the convergence target).
+    pub final_smoothed: (f64, f64),
+    #[serde(skip)]
+    pub smoothed: Vec<Vec<f64>>,
     /// Mean over the first 100 iterations (or all, if fewer) of the greedy corrected mpg, over seeds.
     pub early_corrected: (f64, f64),
-    /// Iterations until the greedy corrected mpg stays at >= 99 % of: the cold start's final mean (the paper's
-    /// measure), and the set's own final; per seed (None: never).
+    /// Iterations to converge, per seed (None: never): the first iteration from which the greedy corrected mpg,
+    /// smoothed by a trailing mean over [`smoothing_window`] iterations, stays at or above 99 % of the cold start's
+    /// final value (the paper's measure) and of the run's own final value; "final" is the smoothed value at the
+    /// last iteration.
     pub to_99_of_cold: Vec<Option<usize>>,
     pub to_99_of_own: Vec<Option<usize>>,
     /// Accepted experiences per seed.
@@ -240,6 +246,11 @@ pub struct SetStats {
     pub gap_max: f64,
     pub gap_positive: usize,
     pub gap_count: usize,
+}
+
+/// The trailing-mean window of the convergence measure: 100 iterations, or a tenth of a shorter run.
+pub fn smoothing_window(iterations: usize) -> usize {
+    (iterations / 10).clamp(1, 100)
 }
 
 pub fn mean_sd(xs: &[f64]) -> (f64, f64) {
@@ -293,6 +304,10 @@ impl SetStats {
         let last = |v: &Vec<f64>| *v.last().unwrap_or(&f64::NAN);
         let first = |v: &Vec<f64>| *v.first().unwrap_or(&f64::NAN);
         let early = |v: &Vec<f64>| stats::mean(&v[..v.len().min(100)]);
+        let smoothed: Vec<Vec<f64>> = corrected
+            .iter()
+            .map(|c| stats::trailing_mean(c, smoothing_window(c.len())))
+            .collect();
         let final_soc = mean_sd(
             &seeds
                 .iter()
@@ -317,10 +332,12 @@ impl SetStats {
             final_soc,
             early_corrected: col(&corrected, &early),
             to_99_of_cold: vec![],
-            to_99_of_own: corrected
+            final_smoothed: col(&smoothed, &last),
+            to_99_of_own: smoothed
                 .iter()
                 .map(|c| stats::iterations_to_reach(c, last(c), 0.99))
                 .collect(),
+            smoothed,
             updates,
             gap_min: gaps.first().copied().unwrap_or(f64::NAN),
             gap_median: gaps.get(gaps.len() / 2).copied().unwrap_or(f64::NAN),
@@ -356,10 +373,10 @@ impl RunSet {
             let cold = sets
                 .iter()
                 .find(|s| s.config == sets[i].config && s.warm_start == "cold")
-                .map(|s| s.final_corrected.0);
+                .map(|s| s.final_smoothed.0);
             if let Some(target) = cold {
                 sets[i].to_99_of_cold = sets[i]
-                    .corrected
+                    .smoothed
                     .iter()
                     .map(|c| stats::iterations_to_reach(c, target, 0.99))
                     .collect();

@@ -145,7 +145,7 @@ fn learning_curves(r: &Results, sets: &RunSet, o: &mut Out) -> Result<()> {
             let x: Vec<f64> = (1..=s.corrected.iter().map(Vec::len).min().unwrap_or(0))
                 .map(|i| i as f64)
                 .collect();
-            let (m, lo, hi) = hevsim_report::stats::mean_min_max(&s.corrected);
+            let (m, lo, hi) = hevsim_report::stats::mean_min_max(&s.smoothed);
             mpg.push(Series {
                 name: format!("{ws} start"),
                 x: x.clone(),
@@ -162,7 +162,11 @@ fn learning_curves(r: &Results, sets: &RunSet, o: &mut Out) -> Result<()> {
         }
         let p = o.path(
             &format!("learning_{config}_mpg.svg"),
-            format!("{config}: greedy-policy SOC-corrected economy per iteration, mean and min-max over seeds (Figs. 5, 13)"),
+            format!(
+                "{config}: greedy-policy SOC-corrected economy per iteration (trailing mean over {} iterations), mean \
+                 and min-max over seeds (Figs. 5, 13)",
+                super::analysis::smoothing_window(r.iterations as usize)
+            ),
         );
         line_chart(
             &p,
