@@ -76,14 +76,13 @@ impl Economy {
         )
     }
 
-    /// The greedy run recorded in a learning-curve row (its distance follows from its mpg and fuel).
+    /// The greedy run recorded in a learning-curve row.
     pub fn of_row(pt: &Powertrain, r: &Row) -> Option<Economy> {
         let g = r.greedy?;
-        let distance = g.mpg * M_PER_MILE * g.fuel_g / G_PER_US_GALLON;
         Some(Economy::from_fuel(
             pt,
             g.fuel_g,
-            distance,
+            g.distance_m,
             pt.params.soc_init,
             g.soc_final,
             f64::NAN,

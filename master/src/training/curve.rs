@@ -11,7 +11,7 @@ use crate::error::{io_error, Result};
 /// The header (columns in order).
 pub const HEADER: &str =
     "iteration,seed,exploration_return,accepted,greedy_return,greedy_mpg,greedy_fuel_g,\
-greedy_soc_final,greedy_battery_energy_j,updates";
+greedy_soc_final,greedy_battery_energy_j,greedy_distance_m,updates";
 
 /// The plant metrics of the greedy run that set R_tot.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,6 +20,7 @@ pub struct Greedy {
     pub fuel_g: f64,
     pub soc_final: f64,
     pub battery_energy_j: f64,
+    pub distance_m: f64,
 }
 
 /// One completed iteration of one seed.
@@ -48,7 +49,7 @@ impl Row {
     pub fn to_line(&self) -> String {
         let g = self.greedy;
         format!(
-            "{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{}\n",
             self.iteration,
             self.seed,
             self.exploration_return,
@@ -58,6 +59,7 @@ impl Row {
             opt(g.map(|g| g.fuel_g)),
             opt(g.map(|g| g.soc_final)),
             opt(g.map(|g| g.battery_energy_j)),
+            opt(g.map(|g| g.distance_m)),
             self.updates
         )
     }
@@ -71,8 +73,8 @@ impl Row {
                 path.display()
             ))
         };
-        if f.len() != 10 {
-            return Err(err(format!("{} fields, expected 10", f.len())));
+        if f.len() != 11 {
+            return Err(err(format!("{} fields, expected 11", f.len())));
         }
         let int = |i: usize| {
             f[i].parse::<u64>()
@@ -90,6 +92,7 @@ impl Row {
                 fuel_g: num(6)?,
                 soc_final: num(7)?,
                 battery_energy_j: num(8)?,
+                distance_m: num(9)?,
             })
         };
         Ok(Row {
@@ -103,7 +106,7 @@ impl Row {
             },
             greedy_return: num(4)?,
             greedy,
-            updates: int(9)?,
+            updates: int(10)?,
         })
     }
 }
@@ -196,6 +199,7 @@ mod tests {
                 fuel_g: 400.25,
                 soc_final: 0.59,
                 battery_energy_j: -1e5,
+                distance_m: 11990.0,
             }),
             updates: 7,
         };

@@ -151,6 +151,7 @@ fn greedy_of(ep: &Episode) -> Greedy {
         fuel_g: ep.metrics.fuel_g,
         soc_final: ep.metrics.soc_final,
         battery_energy_j: ep.metrics.battery_energy_net_j,
+        distance_m: ep.metrics.distance_m,
     }
 }
 
