@@ -16,14 +16,13 @@ use hevsim_powertrain::params::PlantParams;
 use hevsim_powertrain::powertrain::Powertrain;
 use support::*;
 
-const ITERATIONS: usize = 12;
+/// What `--quick` means: 200 iterations, 2 seeds.
+const ITERATIONS: usize = 200;
 
 fn reproduce(out: &Path) {
     hevsim_ok(&[
         "reproduce",
         "--quick",
-        "--iterations",
-        &ITERATIONS.to_string(),
         "--dp-soc-points",
         "401",
         "--out",
