@@ -154,8 +154,9 @@ pub fn heatmap(path: &Path, suptitle: &str, maps: &[Heatmap]) -> Res {
     let w = 420 * maps.len().max(1) as u32;
     let root = SVGBackend::new(path, (w, 460)).into_drawing_area();
     root.fill(&WHITE).map_err(&e)?;
-    let root = root.titled(suptitle, ("sans-serif", 20)).map_err(&e)?;
     let (lo, hi) = range(maps.iter().flat_map(|m| m.values.iter().flatten().copied()));
+    let title = format!("{suptitle}   (colour: {lo:.3} blue .. {hi:.3} yellow)");
+    let root = root.titled(&title, ("sans-serif", 20)).map_err(&e)?;
     for (area, m) in root.split_evenly((1, maps.len().max(1))).iter().zip(maps) {
         let (nx, ny) = (m.x_ticks.len(), m.y_ticks.len());
         let mut chart = ChartBuilder::on(area)
@@ -163,7 +164,7 @@ pub fn heatmap(path: &Path, suptitle: &str, maps: &[Heatmap]) -> Res {
             .margin(8)
             .x_label_area_size(40)
             .y_label_area_size(56)
-            .build_cartesian_2d(0f64..nx as f64, 0f64..ny as f64)
+            .build_cartesian_2d(-0.5f64..nx as f64 - 0.5, -0.5f64..ny as f64 - 0.5)
             .map_err(&e)?;
         let (xt, yt) = (m.x_ticks.clone(), m.y_ticks.clone());
         chart
@@ -182,7 +183,7 @@ pub fn heatmap(path: &Path, suptitle: &str, maps: &[Heatmap]) -> Res {
                 let (x, y) = (i as f64, j as f64);
                 chart
                     .draw_series(std::iter::once(Rectangle::new(
-                        [(x, y), (x + 1.0, y + 1.0)],
+                        [(x - 0.5, y - 0.5), (x + 0.5, y + 0.5)],
                         color_of(v, lo, hi).filled(),
                     )))
                     .map_err(&e)?;
@@ -191,7 +192,7 @@ pub fn heatmap(path: &Path, suptitle: &str, maps: &[Heatmap]) -> Res {
                     chart
                         .draw_series(std::iter::once(Text::new(
                             text,
-                            (x + 0.15, y + 0.6),
+                            (x - 0.35, y + 0.1),
                             ("sans-serif", 10),
                         )))
                         .map_err(&e)?;
@@ -202,9 +203,10 @@ pub fn heatmap(path: &Path, suptitle: &str, maps: &[Heatmap]) -> Res {
     root.present().map_err(&e)
 }
 
+/// Cell `i` spans [i - 0.5, i + 0.5]: a tick at an integer position is the label of that cell.
 fn label_at(ticks: &[String], x: f64) -> String {
-    let i = (x - 0.5).round();
-    if (x - 0.5 - i).abs() < 0.26 && i >= 0.0 && (i as usize) < ticks.len() {
+    let i = x.round();
+    if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < ticks.len() {
         ticks[i as usize].clone()
     } else {
         String::new()
