@@ -119,6 +119,9 @@ pub struct Summary {
     pub metrics: Metrics,
     /// Net battery energy in kWh (positive = discharged), beside the raw mpg.
     pub battery_energy_net_kwh: f64,
+    /// The SOC-corrected economy beside the raw `mpg` (see [`hevsim_optimal::economy`]): `corrected_mpg`,
+    /// `nec_fraction` of the fuel energy, and `nec_flag` when |NEC| > 1 % (SAE J1711).
+    pub economy: hevsim_optimal::economy::FuelEconomy,
     pub strategy: String,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub warm_start: Option<String>,
@@ -180,6 +183,7 @@ pub fn run_once(sys: &LoadedSystem, req: &RunRequest) -> Result<Summary> {
         error,
         metrics,
         battery_energy_net_kwh: metrics.battery_energy_net_j / 3.6e6,
+        economy: corrected_economy(sys, &metrics),
         strategy: req.setup.strategy.clone(),
         warm_start: ql.then(|| req.setup.warm_start.clone()),
         qtable: req.qtable.map(|p| p.display().to_string()),
@@ -208,14 +212,37 @@ pub fn run_once(sys: &LoadedSystem, req: &RunRequest) -> Result<Summary> {
     }
 }
 
+/// The corrected economy of a run. With our plant the NEC is the chemical energy of its pack between the initial and
+/// final SOC (zero for a charge-balanced run); with another plant, whose pack we do not know, the battery terminal
+/// energy the master integrated.
+pub fn corrected_economy(sys: &LoadedSystem, m: &Metrics) -> hevsim_optimal::economy::FuelEconomy {
+    use hevsim_optimal::economy::{FuelEconomy, DEFAULT_EQUIVALENCE_EFFICIENCY as ETA};
+    let pt = hevsim_powertrain::powertrain::Powertrain::new(
+        hevsim_powertrain::params::PlantParams::default(),
+        hevsim_powertrain::maps::Maps::embedded_arc(),
+    );
+    if sys.plant.description().model_name == "HevPlant" {
+        FuelEconomy::from_soc(&pt, m.fuel_g, m.distance_m, m.soc_initial, m.soc_final, ETA)
+    } else {
+        let nec = if m.battery_energy_net_j.is_finite() {
+            m.battery_energy_net_j
+        } else {
+            0.0
+        };
+        FuelEconomy::new(m.fuel_g, m.distance_m, nec, pt.params.fuel_lhv, ETA)
+    }
+}
+
 /// One line for the terminal.
 pub fn describe(s: &Summary) -> String {
     format!(
-        "{} on {}: {:.2} mpg ({:.1} g fuel, {:.0} m), SOC {:.4} -> {:.4} (net battery {:+.3} kWh), tracking {:.2} % \
-         within 2 mph, max speed error {:.3} m/s",
+        "{} on {}: {:.2} mpg, {:.2} mpg SOC-corrected{} ({:.1} g fuel, {:.0} m), SOC {:.4} -> {:.4} (net battery \
+         {:+.3} kWh), tracking {:.2} % within 2 mph, max speed error {:.3} m/s",
         s.strategy,
         s.cycle,
         s.metrics.mpg,
+        s.economy.corrected_mpg,
+        if s.economy.nec_flag { " [|NEC| > 1 % of fuel energy]" } else { "" },
         s.metrics.fuel_g,
         s.metrics.distance_m,
         s.metrics.soc_initial,

@@ -15,7 +15,7 @@ pub struct SimulateArgs {
     #[arg(long, default_value = "udds")]
     pub cycle: String,
     /// Supervisory strategy
-    #[arg(long, default_value = "qlearning", value_parser = ["qlearning", "ecms"])]
+    #[arg(long, default_value = "qlearning", value_parser = ["qlearning", "ecms", "aecms"])]
     pub strategy: String,
     /// Q table to drive greedily (qlearning); without it, the warm start's initial table
     #[arg(long, value_name = "FILE.json")]
