@@ -14,10 +14,7 @@ use crate::training::curve::Row;
 use hevsim_optimal::dp::{self, DpOptions};
 use hevsim_optimal::economy::{FuelEconomy, DEFAULT_EQUIVALENCE_EFFICIENCY};
 use hevsim_powertrain::powertrain::Powertrain;
-use hevsim_powertrain::units::G_PER_US_GALLON;
 use hevsim_report::stats;
-
-const M_PER_MILE: f64 = 1609.344;
 
 /// One run's economy: fuel only and SOC-corrected, with the SOC and net battery energy beside it.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -183,15 +180,11 @@ pub fn replay_schedule(sys: &LoadedSystem, cycle: &str, schedule: &[f64]) -> Res
         p.get_real(&outs, &mut o).map_err(fmi)?;
         let err = (o[0] - feed.at_point[k + 1]).abs();
         max_err = max_err.max(err);
-        within += (err <= 2.0 * 0.44704) as usize;
+        within += (err <= 2.0 * hevsim_powertrain::units::MPH_TO_MPS) as usize;
     }
     p.terminate().map_err(fmi)?;
     Ok(Metrics {
-        mpg: if o[2] > 0.0 {
-            o[3] / M_PER_MILE / (o[2] / G_PER_US_GALLON)
-        } else {
-            f64::INFINITY
-        },
+        mpg: hevsim_powertrain::units::mpg(o[3], o[2]),
         fuel_g: o[2],
         distance_m: o[3],
         soc_initial: soc0,
