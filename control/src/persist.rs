@@ -97,13 +97,38 @@ fn str_lit(s: &str) -> String {
 }
 
 fn num_list(v: &[f64]) -> String {
-    let items: Vec<String> = v.iter().map(|&x| num(x)).collect();
-    format!("[{}]", items.join(", "))
+    let mut out = Vec::new();
+    write_num_list(&mut out, v);
+    String::from_utf8(out).unwrap_or_default()
 }
 
-fn count_list(v: &[u64]) -> String {
-    let items: Vec<String> = v.iter().map(|x| x.to_string()).collect();
-    format!("[{}]", items.join(", "))
+/// `x` as [`num`] writes it, appended without an intermediate String (the rows hold most of a file's numbers).
+fn write_num(out: &mut Vec<u8>, x: f64) {
+    if serde_json::to_writer(&mut *out, &x).is_err() {
+        out.extend_from_slice(b"null");
+    }
+}
+
+fn write_num_list(out: &mut Vec<u8>, v: &[f64]) {
+    out.push(b'[');
+    for (i, &x) in v.iter().enumerate() {
+        if i > 0 {
+            out.extend_from_slice(b", ");
+        }
+        write_num(out, x);
+    }
+    out.push(b']');
+}
+
+fn write_count_list(out: &mut Vec<u8>, v: &[u64]) {
+    out.push(b'[');
+    for (i, x) in v.iter().enumerate() {
+        if i > 0 {
+            out.extend_from_slice(b", ");
+        }
+        let _ = write!(out, "{x}");
+    }
+    out.push(b']');
 }
 
 fn alpha_schedule_json(a: &AlphaSchedule) -> String {
@@ -173,48 +198,51 @@ pub fn to_json(state: &LearningState) -> Result<String, String> {
             c.n_actions()
         ));
     }
-    let mut out = String::with_capacity(1024 + 32 * state.q.values().len());
-    out.push_str("{\n");
-    out.push_str(&format!("  \"format\": {},\n", str_lit(FORMAT)));
-    out.push_str(&format!("  \"version\": {VERSION},\n"));
-    out.push_str("  \"config\": {\n");
-    out.push_str(&format!("    \"name\": {},\n", str_lit(&c.name)));
-    out.push_str(&format!(
-        "    \"speed_bins_mph\": {},\n",
+    let mut out: Vec<u8> = Vec::with_capacity(1024 + 32 * state.q.values().len());
+    out.extend_from_slice(b"{\n");
+    let _ = writeln!(out, "  \"format\": {},", str_lit(FORMAT));
+    let _ = writeln!(out, "  \"version\": {VERSION},");
+    out.extend_from_slice(b"  \"config\": {\n");
+    let _ = writeln!(out, "    \"name\": {},", str_lit(&c.name));
+    let _ = writeln!(
+        out,
+        "    \"speed_bins_mph\": {},",
         num_list(&c.speed_bins_mph)
-    ));
-    out.push_str(&format!(
-        "    \"torque_bins_nm\": {},\n",
+    );
+    let _ = writeln!(
+        out,
+        "    \"torque_bins_nm\": {},",
         num_list(&c.torque_bins_nm)
-    ));
-    out.push_str(&format!(
-        "    \"actions_nm\": {},\n",
-        num_list(&c.actions_nm)
-    ));
-    out.push_str(&format!("    \"soc_bins\": {},\n", num_list(&c.soc_bins)));
-    out.push_str(&format!("    \"default_action\": {},\n", c.default_action));
-    out.push_str(&format!("    \"alpha\": {},\n", num(c.alpha)));
-    out.push_str(&format!(
-        "    \"alpha_schedule\": {},\n",
+    );
+    let _ = writeln!(out, "    \"actions_nm\": {},", num_list(&c.actions_nm));
+    let _ = writeln!(out, "    \"soc_bins\": {},", num_list(&c.soc_bins));
+    let _ = writeln!(out, "    \"default_action\": {},", c.default_action);
+    let _ = writeln!(out, "    \"alpha\": {},", num(c.alpha));
+    let _ = writeln!(
+        out,
+        "    \"alpha_schedule\": {},",
         alpha_schedule_json(&c.alpha_schedule)
-    ));
-    out.push_str(&format!("    \"gamma\": {},\n", num(c.gamma)));
-    out.push_str(&format!("    \"epsilon\": {},\n", num(c.epsilon)));
-    out.push_str(&format!("    \"epsilon_min\": {},\n", num(c.epsilon_min)));
-    out.push_str(&format!(
-        "    \"epsilon_half_life\": {},\n",
+    );
+    let _ = writeln!(out, "    \"gamma\": {},", num(c.gamma));
+    let _ = writeln!(out, "    \"epsilon\": {},", num(c.epsilon));
+    let _ = writeln!(out, "    \"epsilon_min\": {},", num(c.epsilon_min));
+    let _ = writeln!(
+        out,
+        "    \"epsilon_half_life\": {},",
         opt_num(c.epsilon_half_life)
-    ));
-    out.push_str(&format!(
-        "    \"experience_filter\": {},\n",
+    );
+    let _ = writeln!(
+        out,
+        "    \"experience_filter\": {},",
         str_lit(filter_str(c.experience_filter))
-    ));
-    out.push_str(&format!(
-        "    \"ecms_warm\": {},\n",
+    );
+    let _ = writeln!(
+        out,
+        "    \"ecms_warm\": {},",
         str_lit(ecms_warm_str(c.ecms_warm))
-    ));
-    out.push_str(&format!(
-        "    \"reward\": {{\"s_dis\": {}, \"s_chg\": {}, \"eta_dis\": {}, \"eta_chg\": {}, \"q_lhv_j_per_kg\": {}, \"offset\": {}, \"dt_s\": {}, \"distance_credit_kg_per_m\": {}}},\n",
+    );
+    let _ = writeln!(out,
+        "    \"reward\": {{\"s_dis\": {}, \"s_chg\": {}, \"eta_dis\": {}, \"eta_chg\": {}, \"q_lhv_j_per_kg\": {}, \"offset\": {}, \"dt_s\": {}, \"distance_credit_kg_per_m\": {}}},",
         num(r.s_dis),
         num(r.s_chg),
         num(r.eta_dis),
@@ -223,50 +251,48 @@ pub fn to_json(state: &LearningState) -> Result<String, String> {
         num(r.offset),
         num(r.dt_s),
         num(r.distance_credit_kg_per_m)
-    ));
-    out.push_str(&format!(
-        "    \"heuristic\": {{\"speed_below_mph\": {}, \"torque_demand_above_nm\": {}, \"em_torque_at_least_nm\": {}, \"value\": {}}}\n",
+    );
+    let _ = writeln!(out,
+        "    \"heuristic\": {{\"speed_below_mph\": {}, \"torque_demand_above_nm\": {}, \"em_torque_at_least_nm\": {}, \"value\": {}}}",
         num(h.speed_below_mph),
         num(h.torque_demand_above_nm),
         num(h.em_torque_at_least_nm),
         num(h.value)
-    ));
-    out.push_str("  },\n");
-    out.push_str(&format!(
-        "  \"warm_start\": {},\n",
+    );
+    out.extend_from_slice(b"  },\n");
+    let _ = writeln!(
+        out,
+        "  \"warm_start\": {},",
         str_lit(state.warm_start.as_str())
-    ));
-    out.push_str(&format!("  \"seed\": {},\n", state.seed));
-    out.push_str(&format!("  \"r_tot\": {},\n", num(state.r_tot)));
-    out.push_str(&format!("  \"iteration\": {},\n", state.iteration));
-    out.push_str(&format!(
-        "  \"next_run\": {},\n",
-        str_lit(state.next_run.as_str())
-    ));
-    out.push_str(&format!("  \"updates\": {},\n", state.updates));
-    out.push_str("  \"q\": [\n");
+    );
+    let _ = writeln!(out, "  \"seed\": {},", state.seed);
+    let _ = writeln!(out, "  \"r_tot\": {},", num(state.r_tot));
+    let _ = writeln!(out, "  \"iteration\": {},", state.iteration);
+    let _ = writeln!(out, "  \"next_run\": {},", str_lit(state.next_run.as_str()));
+    let _ = writeln!(out, "  \"updates\": {},", state.updates);
+    out.extend_from_slice(b"  \"q\": [\n");
     let ns = state.q.n_states();
     let write_visits = c.tracks_visits() || state.q.visits().iter().any(|&n| n != 0);
     for s in 0..ns {
         let (v, t) = c.state_values(s);
-        let soc = c
-            .state_soc(s)
-            .map_or(String::new(), |x| format!(", \"soc\": {}", num(x)));
-        let visits = if write_visits {
-            format!(", \"visits\": {}", count_list(state.q.visits_row(s)))
-        } else {
-            String::new()
-        };
-        out.push_str(&format!(
-            "    {{\"state\": {s}, \"speed_mph\": {}, \"torque_nm\": {}{soc}, \"values\": {}{visits}}}{}\n",
-            num(v),
-            num(t),
-            num_list(state.q.row(s)),
-            if s + 1 < ns { "," } else { "" }
-        ));
+        let _ = write!(out, "    {{\"state\": {s}, \"speed_mph\": ");
+        write_num(&mut out, v);
+        out.extend_from_slice(b", \"torque_nm\": ");
+        write_num(&mut out, t);
+        if let Some(x) = c.state_soc(s) {
+            out.extend_from_slice(b", \"soc\": ");
+            write_num(&mut out, x);
+        }
+        out.extend_from_slice(b", \"values\": ");
+        write_num_list(&mut out, state.q.row(s));
+        if write_visits {
+            out.extend_from_slice(b", \"visits\": ");
+            write_count_list(&mut out, state.q.visits_row(s));
+        }
+        out.extend_from_slice(if s + 1 < ns { b"},\n" } else { b"}\n" });
     }
-    out.push_str("  ]\n}\n");
-    Ok(out)
+    out.extend_from_slice(b"  ]\n}\n");
+    String::from_utf8(out).map_err(|e| format!("internal: not UTF-8: {e}"))
 }
 
 #[derive(Deserialize)]
@@ -414,12 +440,59 @@ pub fn from_json(text: &str) -> Result<LearningState, String> {
     })
 }
 
+/// The text last written to or read from each file by this process, with the state it parses to.
+///
+/// Parsing is a pure function of the text, and a saved state reads back bit for bit ([`to_json`] writes the shortest
+/// exact form), so a file whose bytes equal the remembered ones is not parsed again. Training reads back, at the
+/// start of every run, the file it wrote at the end of the previous one: this skips almost all of that cost. The
+/// comparison is on the whole content, so a file changed by anyone else is parsed as usual.
+struct Memo {
+    entries: Vec<(PathBuf, Vec<u8>, LearningState)>,
+}
+
+/// More files than one process trains at once; beyond this the oldest entry is dropped.
+const MEMO_FILES: usize = 64;
+
+static MEMO: std::sync::Mutex<Memo> = std::sync::Mutex::new(Memo {
+    entries: Vec::new(),
+});
+
+impl Memo {
+    fn with<R>(f: impl FnOnce(&mut Memo) -> R) -> R {
+        f(&mut MEMO.lock().unwrap_or_else(|p| p.into_inner()))
+    }
+
+    fn get(&self, path: &Path, bytes: &[u8]) -> Option<LearningState> {
+        self.entries
+            .iter()
+            .find(|(p, b, _)| p == path && b == bytes)
+            .map(|(_, _, st)| st.clone())
+    }
+
+    fn put(&mut self, path: &Path, bytes: Vec<u8>, state: LearningState) {
+        self.entries.retain(|(p, _, _)| p != path);
+        if self.entries.len() >= MEMO_FILES {
+            self.entries.remove(0);
+        }
+        self.entries.push((path.to_path_buf(), bytes, state));
+    }
+
+    fn forget(&mut self, path: &Path) {
+        self.entries.retain(|(p, _, _)| p != path);
+    }
+}
+
 /// Read a Q-table file. Every problem is an error naming the file.
 pub fn load(path: &Path) -> Result<LearningState, ControlError> {
     let bytes = fs::read(path).map_err(|e| ControlError::io(path, "read Q-table file", &e))?;
+    if let Some(st) = Memo::with(|m| m.get(path, &bytes)) {
+        return Ok(st);
+    }
     let text = std::str::from_utf8(&bytes)
         .map_err(|e| ControlError::file(path, format!("not UTF-8 text: {e}")))?;
-    from_json(text).map_err(|p| ControlError::file(path, p))
+    let st = from_json(text).map_err(|p| ControlError::file(path, p))?;
+    Memo::with(|m| m.put(path, bytes, st.clone()));
+    Ok(st)
 }
 
 /// Read the Q-table file at `path` for a controller with `config`, `warm_start` and `seed`: `Ok(None)` if there is
@@ -585,7 +658,16 @@ pub fn load_compatible(
 pub fn save(path: &Path, state: &LearningState) -> Result<(), ControlError> {
     let text =
         to_json(state).map_err(|p| ControlError::file(path, format!("refusing to write: {p}")))?;
-    write_atomic(path, text.as_bytes(), None)
+    match write_atomic(path, text.as_bytes(), None) {
+        Ok(()) => {
+            Memo::with(|m| m.put(path, text.into_bytes(), state.clone()));
+            Ok(())
+        }
+        Err(e) => {
+            Memo::with(|m| m.forget(path));
+            Err(e)
+        }
+    }
 }
 
 /// The directory a file path lives in ("." for a bare file name).
@@ -750,6 +832,44 @@ mod tests {
             .contains("{\"state\": 7, \"speed_mph\": 16.0, \"torque_nm\": 200.0, \"values\": ["));
         // no temporary file left behind
         assert_eq!(fs::read_dir(&d).unwrap().count(), 1);
+        let _ = fs::remove_dir_all(&d);
+    }
+
+    /// What `load` returns from memory after a `save` is what parsing the file gives, for every preset; a file
+    /// changed behind the memo's back is parsed.
+    #[test]
+    fn remembered_state_equals_the_parsed_file() {
+        let d = scratch("memo");
+        let p = d.join("q.json");
+        let mut soc = QConfig::learning();
+        soc.soc_bins = vec![0.4, 0.5, 0.6, 0.7];
+        for config in [QConfig::paper(), QConfig::learning(), soc] {
+            let mut st = learned();
+            let mut fresh = LearningState::new(config, WarmStart::Ecms, 7);
+            for (i, x) in
+                st.q.values()
+                    .iter()
+                    .enumerate()
+                    .take(fresh.q.values().len())
+            {
+                let n = fresh.q.n_actions();
+                fresh.q.set(i / n, i % n, *x);
+            }
+            fresh.r_tot = st.r_tot;
+            st = fresh;
+            save(&p, &st).unwrap();
+            let remembered = load(&p).unwrap();
+            let parsed = from_json(&fs::read_to_string(&p).unwrap()).unwrap();
+            assert_eq!(remembered, parsed);
+            assert_bit_equal(&remembered, &parsed);
+            assert_eq!(remembered.q.visits(), parsed.q.visits());
+        }
+        // Another writer: same length, other content.
+        let text = fs::read_to_string(&p).unwrap();
+        let changed = text.replacen("\"seed\": 7,", "\"seed\": 8,", 1);
+        assert_ne!(text, changed);
+        fs::write(&p, changed).unwrap();
+        assert_eq!(load(&p).unwrap().seed, 8);
         let _ = fs::remove_dir_all(&d);
     }
 
