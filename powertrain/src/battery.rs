@@ -58,7 +58,7 @@ impl Battery {
     }
 
     /// Pack voltage, resistances and power window at `soc` for a sub-step of `dt` seconds.
-    #[inline]
+    #[inline(always)]
     pub fn at_soc(&self, maps: &Maps, soc: f64, dt: f64) -> BatteryAtSoc {
         let (ocv, rd, rc) = maps.battery.eval(soc);
         let ocv = ocv * self.cells_series;
@@ -93,7 +93,7 @@ impl Battery {
     }
 
     /// Current \[A\] (positive = discharge) and the resistance used, for terminal power `p` \[W\].
-    #[inline]
+    #[inline(always)]
     pub fn current(&self, b: &BatteryAtSoc, p: f64) -> (f64, f64) {
         let r = if p >= 0.0 { b.r_dis } else { b.r_chg };
         let disc = (b.ocv * b.ocv - 4.0 * r * p).max(0.0);
@@ -101,7 +101,7 @@ impl Battery {
     }
 
     /// dSOC/dt [1/s] at current `i` (eq 22).
-    #[inline]
+    #[inline(always)]
     pub fn soc_rate(&self, i: f64) -> f64 {
         -i * self.inv_capacity
     }

@@ -34,6 +34,25 @@ pub struct EmAtSpeed {
     pos: AxisPos,
 }
 
+/// A supervisor command located once on the loss map's torque axis: the plant holds it over a communication step,
+/// so its ten sub-steps share one lookup (while the command is within the peak-torque envelope).
+#[derive(Clone, Copy, Debug)]
+pub struct EmCommand {
+    /// N.m at the EM shaft.
+    pub torque: f64,
+    pos: AxisPos,
+}
+
+impl EmCommand {
+    #[inline(always)]
+    pub fn new(maps: &Maps, torque: f64) -> EmCommand {
+        EmCommand {
+            torque,
+            pos: maps.em_loss.y.locate(torque),
+        }
+    }
+}
+
 /// Torque actually produced and the electrical power it takes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EmOp {
@@ -59,12 +78,12 @@ impl ElectricMachine {
     }
 
     /// EM shaft speed [rad/s] at vehicle speed [m/s].
-    #[inline]
+    #[inline(always)]
     pub fn speed(&self, vehicle_speed: f64) -> f64 {
         vehicle_speed * self.speed_per_v
     }
 
-    #[inline]
+    #[inline(always)]
     pub fn at_speed(&self, maps: &Maps, speed: f64) -> EmAtSpeed {
         let rpm = speed * RAD_S_TO_RPM;
         let pos = maps.em_loss.x.locate(rpm);
@@ -81,7 +100,7 @@ impl ElectricMachine {
     }
 
     /// Wheel force \[N\] of an EM torque, with the reduction-gear efficiency in the direction of power flow.
-    #[inline]
+    #[inline(always)]
     pub fn wheel_force(&self, torque: f64) -> f64 {
         torque
             * if torque >= 0.0 {
@@ -92,7 +111,7 @@ impl ElectricMachine {
     }
 
     /// EM torque whose wheel force equals `force` \[N\] (inverse of [`Self::wheel_force`]).
-    #[inline]
+    #[inline(always)]
     pub fn torque_for_wheel_force(&self, force: f64) -> f64 {
         force
             / if force >= 0.0 {
@@ -103,12 +122,12 @@ impl ElectricMachine {
     }
 
     /// Electrical power \[W\] at torque `t` (eq 14 through the loss map).
-    #[inline]
+    #[inline(always)]
     pub fn power(&self, maps: &Maps, s: &EmAtSpeed, t: f64) -> f64 {
         s.speed * t + maps.em_loss.eval_at(s.pos, maps.em_loss.y.locate(t))
     }
 
-    #[inline]
+    #[inline(always)]
     fn node_power(&self, maps: &Maps, s: &EmAtSpeed, j: usize) -> f64 {
         s.speed * maps.em_loss.y.points()[j] + maps.em_loss.node_along_x(s.pos, j)
     }
@@ -116,10 +135,29 @@ impl ElectricMachine {
     /// Applies the peak-torque envelope and the battery's terminal-power window `[p_min, p_max]` to a command: the
     /// result is the feasible torque nearest the command (P(T) need not be monotonic: at low speed generating can
     /// cost more loss than it recovers). When no torque is feasible, the one with the least violation.
-    #[inline]
+    #[inline(always)]
     pub fn limit(&self, maps: &Maps, s: &EmAtSpeed, command: f64, p_min: f64, p_max: f64) -> EmOp {
+        self.limit_command(maps, s, EmCommand::new(maps, command), p_min, p_max)
+    }
+
+    /// [`Self::limit`] for a command already located on the torque axis.
+    #[inline(always)]
+    pub fn limit_command(
+        &self,
+        maps: &Maps,
+        s: &EmAtSpeed,
+        cmd: EmCommand,
+        p_min: f64,
+        p_max: f64,
+    ) -> EmOp {
+        let command = cmd.torque;
         let t = command.max(-s.peak_torque).min(s.peak_torque); // not clamp: no panic on NaN bounds
-        let p = self.power(maps, s, t);
+        let py = if t == command {
+            cmd.pos
+        } else {
+            maps.em_loss.y.locate(t)
+        };
+        let p = s.speed * t + maps.em_loss.eval_at(s.pos, py);
         if p <= p_max && p >= p_min {
             return EmOp {
                 torque: t,

@@ -44,7 +44,7 @@ impl Engine {
     }
 
     /// Full-load torque [N.m] at `speed` [rad/s]: the map's curve inside idle..max, 0 above max.
-    #[inline]
+    #[inline(always)]
     pub fn max_torque(&self, maps: &Maps, speed: f64) -> f64 {
         if speed > self.max_speed * (1.0 + 1e-12) {
             0.0
@@ -55,7 +55,7 @@ impl Engine {
     }
 
     /// Operating point for a transmission-input speed [rad/s] and a torque demand [N.m].
-    #[inline]
+    #[inline(always)]
     pub fn operate(&self, maps: &Maps, input_speed: f64, torque_demand: f64) -> EngineOp {
         let clutch_slip = input_speed < self.idle_speed;
         let speed = input_speed.max(self.idle_speed);

@@ -126,7 +126,7 @@ impl Axis {
     }
 
     /// Cell and fraction of `x`, clamped to the axis ends (fraction 0 at the first point, 1 at the last).
-    #[inline]
+    #[inline(always)]
     pub fn locate(&self, x: f64) -> AxisPos {
         let pts = &self.pts[..];
         let n = pts.len();
@@ -166,11 +166,11 @@ pub struct Table1D {
 }
 
 impl Table1D {
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, x: f64) -> f64 {
         self.eval_at(self.x.locate(x))
     }
-    #[inline]
+    #[inline(always)]
     pub fn eval_at(&self, p: AxisPos) -> f64 {
         let y0 = self.y[p.i];
         y0 + (self.y[p.i + 1] - y0) * p.f
@@ -189,11 +189,11 @@ pub struct Table2D {
 }
 
 impl Table2D {
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, x: f64, y: f64) -> f64 {
         self.eval_at(self.x.locate(x), self.y.locate(y))
     }
-    #[inline]
+    #[inline(always)]
     pub fn eval_at(&self, px: AxisPos, py: AxisPos) -> f64 {
         let ny = self.y.len();
         let a = px.i * ny + py.i;
@@ -204,7 +204,7 @@ impl Table2D {
     }
     /// The value at grid node `(x_px, y_j)` interpolated along x only (the function of y at fixed x is linear between
     /// these nodes).
-    #[inline]
+    #[inline(always)]
     pub fn node_along_x(&self, px: AxisPos, j: usize) -> f64 {
         let ny = self.y.len();
         let a = px.i * ny + j;
@@ -226,7 +226,7 @@ pub struct BatteryTable {
 
 impl BatteryTable {
     /// (OCV, R_dis, R_chg) per cell at `soc`.
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, soc: f64) -> (f64, f64, f64) {
         let p = self.soc.locate(soc);
         let l = |v: &[f64]| v[p.i] + (v[p.i + 1] - v[p.i]) * p.f;

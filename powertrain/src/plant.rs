@@ -8,6 +8,7 @@
 //! inconsistency between the dynamics and the component models shows up as a residual.
 
 use crate::driver::{Driver, DriverState, Pedals};
+use crate::em::EmCommand;
 use crate::maps::Maps;
 use crate::params::{ParamError, PlantParams};
 use crate::powertrain::{OperatingPoint, Powertrain};
@@ -320,7 +321,8 @@ impl Plant {
         let v = s.vehicle.speed;
         let pedals = self.driver.peek(&s.driver, speed_ref.max(0.0), v);
         let gear = self.pt.select_gear(v, s.gear);
-        let op = self.evaluate(v, gear, &pedals, em_torque_cmd, self.pt.params.substep);
+        let cmd = EmCommand::new(&self.pt.maps, em_torque_cmd);
+        let op = self.evaluate(v, gear, &pedals, cmd, self.pt.params.substep);
         let o = &mut self.state.outputs;
         o.vehicle_speed = v;
         o.torque_demand = self.driver.torque_demand(&pedals);
@@ -335,8 +337,15 @@ impl Plant {
     }
 
     #[inline]
-    fn evaluate(&self, v: f64, gear: u8, pedals: &Pedals, em_cmd: f64, dt: f64) -> OperatingPoint {
-        self.pt.evaluate(
+    fn evaluate(
+        &self,
+        v: f64,
+        gear: u8,
+        pedals: &Pedals,
+        em_cmd: EmCommand,
+        dt: f64,
+    ) -> OperatingPoint {
+        self.pt.evaluate_command(
             v,
             gear,
             self.driver.torque_demand(pedals),
@@ -380,11 +389,12 @@ impl Plant {
             0
         };
         let (mut fuel, mut energy) = (0.0, 0.0);
+        let cmd = EmCommand::new(&self.pt.maps, em_torque_cmd);
         for k in 0..n {
             let tau = k as f64 * sub;
             let dt = if k + 1 == n { h - tau } else { sub };
             let r = (speed_ref + speed_ref_der * tau).max(0.0);
-            let (f, e) = self.substep(r, dt, em_torque_cmd);
+            let (f, e) = self.substep(r, dt, cmd);
             fuel += f;
             energy += e;
         }
@@ -399,7 +409,7 @@ impl Plant {
 
     /// One sub-step; returns (fuel \[g\], battery terminal energy \[J\]).
     #[inline]
-    fn substep(&mut self, speed_ref: f64, dt: f64, em_cmd: f64) -> (f64, f64) {
+    fn substep(&mut self, speed_ref: f64, dt: f64, em_cmd: EmCommand) -> (f64, f64) {
         let v0 = self.state.vehicle.speed;
         let pedals = self
             .driver

@@ -13,7 +13,7 @@
 //!    off when its demand is not positive.
 
 use crate::battery::{Battery, BatteryAtSoc};
-use crate::em::{ElectricMachine, EmAtSpeed};
+use crate::em::{ElectricMachine, EmAtSpeed, EmCommand};
 use crate::engine::Engine;
 use crate::gearbox::Gearbox;
 use crate::maps::Maps;
@@ -103,7 +103,7 @@ impl Powertrain {
     }
 
     /// Gear for `speed_mps` given the current 1-based gear (shift schedule with hysteresis).
-    #[inline]
+    #[inline(always)]
     pub fn select_gear(&self, speed_mps: f64, current_gear: u8) -> u8 {
         self.gearbox.select_gear(speed_mps, current_gear)
     }
@@ -133,7 +133,7 @@ impl Powertrain {
 
     /// Operating point without braking. `torque_demand_nm` is the driver's demand at the transmission input,
     /// `em_torque_cmd_nm` the supervisor's command at the EM shaft; the battery window is that of one `substep`.
-    #[inline]
+    #[inline(always)]
     pub fn operating_point(
         &self,
         speed_mps: f64,
@@ -176,7 +176,7 @@ impl Powertrain {
 
     /// The full evaluation; `dt` sets the SOC-window current bound (the plant passes its sub-step).
     #[allow(clippy::too_many_arguments)]
-    #[inline]
+    #[inline(always)]
     pub fn evaluate(
         &self,
         speed_mps: f64,
@@ -187,6 +187,24 @@ impl Powertrain {
         soc: f64,
         dt: f64,
     ) -> OperatingPoint {
+        let cmd = EmCommand::new(&self.maps, em_cmd);
+        self.evaluate_command(speed_mps, gear, torque_demand, cmd, brake, soc, dt)
+    }
+
+    /// [`Self::evaluate`] with the EM command located once ([`EmCommand`]), for callers that hold it.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub fn evaluate_command(
+        &self,
+        speed_mps: f64,
+        gear: u8,
+        torque_demand: f64,
+        cmd: EmCommand,
+        brake: f64,
+        soc: f64,
+        dt: f64,
+    ) -> OperatingPoint {
+        let em_cmd = cmd.torque;
         let maps = &*self.maps;
         let v = speed_mps.max(0.0);
         let gear = gear.clamp(1, 4);
@@ -195,7 +213,7 @@ impl Powertrain {
         let ems: EmAtSpeed = self.em.at_speed(maps, self.em.speed(v));
 
         // 1. Supervisor's torque within the EM and battery limits.
-        let sup = self.em.limit(maps, &ems, em_cmd, bat.p_min, bat.p_max);
+        let sup = self.em.limit_command(maps, &ems, cmd, bat.p_min, bat.p_max);
         // 2. Braking on top of it; friction brakes cover what the EM cannot take.
         let (em, friction) = if brake > 0.0 {
             let request = sup.torque + brake * self.em.torque_min_rated;
