@@ -55,6 +55,9 @@ pub struct ReproduceArgs {
     /// Learning configurations to train, comma-separated
     #[arg(long, default_value = "paper,learning", value_delimiter = ',')]
     pub configs: Vec<String>,
+    /// Worker threads of the training pool [default: the available cores]
+    #[arg(long)]
+    pub jobs: Option<usize>,
     /// SOC points of the dynamic-programming grid
     #[arg(long, default_value_t = 2001)]
     pub dp_soc_points: usize,
@@ -163,100 +166,141 @@ pub fn run(args: &ReproduceArgs) -> Result<Results> {
     let seeds: Vec<u64> = (1..=k).collect();
     let out = &args.out;
     paths::output_dir(out)?;
-    let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
     let mut timings = Timings::default();
 
-    // 1. Training.
+    // 1-3 in one pool: every (configuration, warm start, seed) training is a job, and each seed's table is evaluated
+    // on the evaluation cycles by the worker that trained it as soon as it is complete; the baselines and the DP
+    // bound run alongside on their own thread. Nothing waits for anything it does not use, so both cores stay busy
+    // until the last seed ends.
     let t = Instant::now();
-    let mut trained = Vec::new();
-    for config in &args.configs {
-        let sys = system_with(&args.system, config)?;
+    let systems = args
+        .configs
+        .iter()
+        .map(|c| system_with(&args.system, c))
+        .collect::<Result<Vec<_>>>()?;
+    let baseline_sys = system_with(&args.system, "paper")?;
+    let mut plans = Vec::new();
+    for (ci, config) in args.configs.iter().enumerate() {
         for ws in WARM_STARTS {
-            let dir = out.join("train").join(config).join(ws);
-            eprintln!(
-                "hevsim reproduce: training {config} / {ws}: {iterations} iterations x {k} seeds"
-            );
-            let cfg = TrainConfig {
-                cycle: "udds".into(),
-                warm_start: ws.into(),
-                iterations,
-                seeds: seeds.clone(),
-                jobs,
-                out: dir.clone(),
-                quiet: true,
-            };
-            let outcome = training::train(&sys, &cfg)?;
-            let rows = curve::read(&dir.join("learning_curve.csv"))?;
-            trained.push(Trained {
-                config: config.clone(),
-                warm_start: ws.into(),
-                dir,
-                rows,
-                outcome,
-                eval: Vec::new(),
-            });
+            plans.push((
+                ci,
+                TrainConfig {
+                    cycle: "udds".into(),
+                    warm_start: ws.into(),
+                    iterations,
+                    seeds: seeds.clone(),
+                    jobs,
+                    out: out.join("train").join(config).join(ws),
+                    quiet: true,
+                },
+            ));
         }
     }
-    timings.training = t.elapsed().as_secs_f64();
-
-    // 2. Evaluation, learning off.
-    let t = Instant::now();
-    for tr in &mut trained {
-        let sys = system_with(&args.system, &tr.config)?;
-        for &seed in &seeds {
-            let q = tr.dir.join(format!("qtable_seed{seed}.json"));
-            let mut per_cycle = Vec::new();
-            for (cycle, _) in CYCLES {
-                let dir = out
-                    .join("eval")
-                    .join(&tr.config)
-                    .join(&tr.warm_start)
-                    .join(format!("seed{seed}"))
-                    .join(cycle);
-                let (_, e) = evaluate(
-                    &sys,
-                    setup("qlearning", &tr.warm_start, "off", seed, &q),
-                    cycle,
-                    &dir,
-                )?;
-                per_cycle.push(e);
-            }
-            tr.eval.push(per_cycle);
-        }
-    }
-    let sys = system_with(&args.system, "paper")?;
-    let mut baselines = Vec::new();
-    for strategy in ["ecms", "aecms"] {
+    eprintln!(
+        "hevsim reproduce: training {} configurations x {} warm starts x {k} seeds, {iterations} iterations each, on \
+         {jobs} threads",
+        args.configs.len(),
+        WARM_STARTS.len()
+    );
+    let evals: Vec<Vec<std::sync::Mutex<Vec<Economy>>>> = plans
+        .iter()
+        .map(|_| seeds.iter().map(|_| Default::default()).collect())
+        .collect();
+    let evaluate_seed = |r: usize, seed: u64| -> Result<()> {
+        let (ci, cfg) = &plans[r];
+        let config = &args.configs[*ci];
+        let q = cfg.out.join(format!("qtable_seed{seed}.json"));
         let mut per_cycle = Vec::new();
         for (cycle, _) in CYCLES {
-            let dir = out.join("eval").join(strategy).join(cycle);
+            let dir = out
+                .join("eval")
+                .join(config)
+                .join(&cfg.warm_start)
+                .join(format!("seed{seed}"))
+                .join(cycle);
             let (_, e) = evaluate(
-                &sys,
-                setup(strategy, "cold", "off", 1, Path::new("")),
+                &systems[*ci],
+                setup("qlearning", &cfg.warm_start, "off", seed, &q),
                 cycle,
                 &dir,
             )?;
             per_cycle.push(e);
         }
-        baselines.push(Baseline {
-            name: strategy.into(),
-            per_cycle,
+        let i = seeds
+            .iter()
+            .position(|&s| s == seed)
+            .expect("a seed of the plan");
+        *evals[r][i].lock().unwrap_or_else(|p| p.into_inner()) = per_cycle;
+        Ok(())
+    };
+    let side = || -> Result<(Vec<Baseline>, f64, Vec<analysis::DpResult>, f64)> {
+        let t = Instant::now();
+        let mut baselines = Vec::new();
+        for strategy in ["ecms", "aecms"] {
+            let mut per_cycle = Vec::new();
+            for (cycle, _) in CYCLES {
+                let dir = out.join("eval").join(strategy).join(cycle);
+                let (_, e) = evaluate(
+                    &baseline_sys,
+                    setup(strategy, "cold", "off", 1, Path::new("")),
+                    cycle,
+                    &dir,
+                )?;
+                per_cycle.push(e);
+            }
+            baselines.push(Baseline {
+                name: strategy.into(),
+                per_cycle,
+            });
+        }
+        let t_baselines = t.elapsed().as_secs_f64();
+        // The DP bound, and its replay through the plant FMU.
+        let t = Instant::now();
+        let mut dp = Vec::new();
+        for (cycle, _) in CYCLES {
+            dp.push(analysis::dp_bound(
+                &baseline_sys,
+                cycle,
+                args.dp_soc_points,
+                &out.join("dp").join(cycle),
+            )?);
+        }
+        Ok((baselines, t_baselines, dp, t.elapsed().as_secs_f64()))
+    };
+    let trainings: Vec<(&LoadedSystem, &TrainConfig)> =
+        plans.iter().map(|(ci, cfg)| (&systems[*ci], cfg)).collect();
+    let (outcomes, side) = std::thread::scope(|scope| {
+        let side = scope.spawn(side);
+        let outcomes = training::train_many(&trainings, jobs, &evaluate_seed);
+        let side = side
+            .join()
+            .unwrap_or_else(|_| Err(Error::new("the baseline and DP thread panicked")));
+        (outcomes, side)
+    });
+    let outcomes = outcomes?;
+    let (baselines, t_baselines, dp, t_dp) = side?;
+    timings.training = t.elapsed().as_secs_f64();
+    timings.evaluation = t_baselines;
+    timings.dp = t_dp;
+    let mut trained = Vec::new();
+    for (((ci, cfg), outcome), ev) in plans.iter().zip(outcomes).zip(evals) {
+        let rows = curve::read(&cfg.out.join("learning_curve.csv"))?;
+        trained.push(Trained {
+            config: args.configs[*ci].clone(),
+            warm_start: cfg.warm_start.clone(),
+            dir: cfg.out.clone(),
+            rows,
+            outcome,
+            eval: ev
+                .into_iter()
+                .map(|m| m.into_inner().unwrap_or_else(|p| p.into_inner()))
+                .collect(),
         });
     }
-    timings.evaluation = t.elapsed().as_secs_f64();
-
-    // 3. The DP bound, and its replay through the plant FMU.
-    let t = Instant::now();
-    let mut dp = Vec::new();
-    for (cycle, _) in CYCLES {
-        dp.push(analysis::dp_bound(
-            &sys,
-            cycle,
-            args.dp_soc_points,
-            &out.join("dp").join(cycle),
-        )?);
-    }
-    timings.dp = t.elapsed().as_secs_f64();
 
     // 4. Figures and the report.
     let t = Instant::now();
@@ -280,7 +324,8 @@ pub fn run(args: &ReproduceArgs) -> Result<Results> {
         &report::summary_json(&results, &sets),
     )?;
     eprintln!(
-        "hevsim reproduce: {} in {:.1} s (training {:.1} s, evaluation {:.1} s, DP {:.1} s, report {:.1} s)",
+        "hevsim reproduce: {} in {:.1} s (training and evaluation {:.1} s, alongside: baselines {:.1} s, DP {:.1} s; \
+         report {:.1} s)",
         out.join("report.md").display(),
         results.seconds.total,
         results.seconds.training,

@@ -74,13 +74,14 @@ pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<
     );
     let _ = writeln!(
         md,
-        "Run time: {:.1} s in all (training {:.1} s, evaluation {:.1} s, DP {:.1} s, figures {:.1} s) on {} cores.\n",
+        "Run time: {:.1} s in all on {} cores: training and evaluating the tables {:.1} s, with the baselines ({:.1} s) \
+         and the DP bound ({:.1} s) alongside; figures {:.1} s.\n",
         r.seconds.total,
+        std::thread::available_parallelism().map_or(1, |n| n.get()),
         r.seconds.training,
         r.seconds.evaluation,
         r.seconds.dp,
         r.seconds.report,
-        std::thread::available_parallelism().map_or(1, |n| n.get())
     );
 
     // Table 3 and convergence.

@@ -6,8 +6,10 @@
 //! An iteration is complete when the controller's `iteration` increases: after an exploration run that was not
 //! accepted, or after the greedy run that follows an accepted one. Training stops when `iteration` reaches N.
 //!
-//! Seeds run in parallel on at most `available_parallelism` threads (std::thread::scope), each thread with its own
-//! plant and controller instances of the once-loaded FMUs, reset between episodes.
+//! Seeds run in parallel on `jobs` threads (std::thread::scope), each thread with its own plant and controller
+//! instances of the once-loaded FMUs, reset between episodes. [`train_many`] puts the seeds of several trainings in
+//! one pool (`hevsim reproduce`), so that a core never waits for the last seed of one training while another
+//! training has seeds left.
 
 pub mod checkpoint;
 pub mod curve;
@@ -160,7 +162,8 @@ struct Shared<'a> {
     feed: &'a ReferenceFeed,
     curve: Mutex<CurveWriter>,
     progress: Progress,
-    cancel: AtomicBool,
+    /// Set by the first failing seed of the pool; the others stop at their next run.
+    cancel: &'a AtomicBool,
 }
 
 /// Train one seed to `cfg.iterations` on `system`.
@@ -292,118 +295,85 @@ fn train_seed(system: &mut System, st: &mut SeedState, sh: &Shared) -> Result<()
 
 /// Train (or resume training) every seed of `cfg` into `cfg.out`.
 pub fn train(sys: &LoadedSystem, cfg: &TrainConfig) -> Result<TrainOutcome> {
-    let t_start = Instant::now();
-    if cfg.seeds.is_empty() {
-        bail!("no seeds to train");
-    }
-    let cycle = reference::load_cycle(&cfg.cycle)?;
-    let feed = ReferenceFeed::new(&cycle, STEP)?;
-    paths::output_dir(&cfg.out)?;
-    // One training per folder at a time; the lock goes with the process, also when it is killed.
-    let lock_path = cfg.out.join(".lock");
-    let lock = std::fs::File::create(&lock_path)
-        .map_err(|e| io_error(&lock_path, "cannot create the lock file", e))?;
-    if lock.try_lock().is_err() {
-        bail!(
-            "{}: another hevsim train is running in this folder",
-            cfg.out.display()
-        );
-    }
-    check_manifest(&cfg.out, cfg)?;
+    let mut outcomes = train_many(&[(sys, cfg)], cfg.jobs, &|_, _| Ok(()))?;
+    Ok(outcomes.remove(0))
+}
 
-    // Committed iterations of every seed, then the learning curve cut back to them.
-    let curve_path = cfg.out.join("learning_curve.csv");
-    let mut rows = curve::read(&curve_path)?;
-    let mut committed: BTreeMap<u64, u64> = BTreeMap::new();
-    for &s in cfg.seeds.iter().chain(rows.iter().map(|r| &r.seed)) {
-        if let std::collections::btree_map::Entry::Vacant(e) = committed.entry(s) {
-            e.insert(Checkpoint::new(&cfg.out, s).committed_iteration()?);
-        }
-    }
-    let mut seen = std::collections::BTreeSet::new();
-    rows.retain(|r| r.iteration <= committed[&r.seed] && seen.insert((r.seed, r.iteration)));
-    rows.sort_by_key(|r| (r.seed, r.iteration));
-    curve::rewrite(&curve_path, &rows)?;
+/// Called on the worker thread when a seed of training `i` (its index in the list) has finished, with that seed:
+/// work that needs the seed's final table (e.g. its evaluation) runs there, in the same pool.
+pub type SeedDone<'a> = dyn Fn(usize, u64) -> Result<()> + Sync + 'a;
 
-    let mut states: Vec<SeedState> = cfg
-        .seeds
+/// Several trainings at once: every (training, seed) is one job of a single pool of `jobs` threads, taken in list
+/// order, so that no core idles while another training still has seeds to run.
+/// Each training keeps its own folder, lock, curve and checkpoints, exactly as [`train`] would write them.
+pub fn train_many(
+    trainings: &[(&LoadedSystem, &TrainConfig)],
+    jobs: usize,
+    on_seed: &SeedDone,
+) -> Result<Vec<TrainOutcome>> {
+    let cancel = AtomicBool::new(false);
+    let opened = trainings
         .iter()
-        .map(|&seed| {
-            let last = rows.iter().rev().find(|r| r.seed == seed);
-            let iteration = committed[&seed];
-            if iteration > 0 && last.map(|r| r.iteration) != Some(iteration) {
-                eprintln!(
-                    "hevsim train: warning: seed {seed}: learning_curve.csv lacks rows up to iteration {iteration} of \
-                     {}; continuing without them",
-                    Checkpoint::new(&cfg.out, seed).committed.display()
-                );
-            }
-            SeedState {
-                seed,
-                checkpoint: Checkpoint::new(&cfg.out, seed),
-                iteration,
-                greedy: last.and_then(|r| r.greedy),
-                updates: last.map_or(0, |r| r.updates),
-                r_tot: last.map_or(0.0, |r| r.greedy_return),
-                episodes: 0,
-                loop_seconds: 0.0,
-            }
-        })
+        .map(|(sys, cfg)| Opened::open(sys, cfg))
+        .collect::<Result<Vec<_>>>()?;
+    let runs: Vec<Run> = opened
+        .iter()
+        .map(|o| o.run(&cancel))
+        .collect::<Result<Vec<_>>>()?;
+    let tasks: Vec<(usize, usize)> = runs
+        .iter()
+        .enumerate()
+        .flat_map(|(r, run)| (0..run.states.len()).map(move |i| (r, i)))
         .collect();
-
-    let total = cfg.iterations * cfg.seeds.len() as u64;
-    let done: u64 = states.iter().map(|s| s.iteration.min(cfg.iterations)).sum();
-    let shared = Shared {
-        cfg,
-        feed: &feed,
-        curve: Mutex::new(CurveWriter::open(&curve_path)?),
-        progress: Progress::new(total, done, cfg.quiet),
-        cancel: AtomicBool::new(false),
-    };
-    let threads = cfg
-        .jobs
-        .max(1)
-        .min(cfg.seeds.len())
-        .min(std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let slots: Vec<Mutex<&mut SeedState>> = states.iter_mut().map(Mutex::new).collect();
+    let threads = jobs.max(1).min(tasks.len().max(1));
     let next = AtomicUsize::new(0);
     let errors: Mutex<Vec<Error>> = Mutex::new(Vec::new());
+    let fail = |e: Error| {
+        cancel.store(true, Ordering::Relaxed);
+        errors.lock().unwrap_or_else(|p| p.into_inner()).push(e);
+    };
     std::thread::scope(|scope| {
         for w in 0..threads {
-            let (shared, slots, next, errors) = (&shared, &slots, &next, &errors);
+            let (runs, tasks, next, fail, cancel) = (&runs, &tasks, &next, &fail, &cancel);
             scope.spawn(move || {
-                let mut system = None;
+                // One instance pair per loaded system, created on first use and reset between episodes.
+                let mut systems: Vec<(*const LoadedSystem, System)> = Vec::new();
                 loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    if i >= slots.len() || shared.cancel.load(Ordering::Relaxed) {
+                    let n = next.fetch_add(1, Ordering::Relaxed);
+                    if n >= tasks.len() || cancel.load(Ordering::Relaxed) {
                         return;
                     }
-                    let mut st = slots[i].lock().unwrap_or_else(|p| p.into_inner());
-                    if st.iteration >= cfg.iterations {
-                        continue;
-                    }
-                    if system.is_none() {
-                        match sys.instantiate(&format!("-{w}")) {
-                            Ok(s) => system = Some(s),
-                            Err(e) => {
-                                shared.cancel.store(true, Ordering::Relaxed);
-                                errors.lock().unwrap_or_else(|p| p.into_inner()).push(e);
-                                return;
-                            }
+                    let (r, i) = tasks[n];
+                    let run = &runs[r];
+                    let mut st = run.states[i].lock().unwrap_or_else(|p| p.into_inner());
+                    if st.iteration < run.shared.cfg.iterations {
+                        let key: *const LoadedSystem = run.sys;
+                        let k = match systems.iter().position(|(s, _)| *s == key) {
+                            Some(k) => k,
+                            None => match run.sys.instantiate(&format!("-{w}")) {
+                                Ok(s) => {
+                                    systems.push((key, s));
+                                    systems.len() - 1
+                                }
+                                Err(e) => return fail(e),
+                            },
+                        };
+                        if let Err(e) = train_seed(&mut systems[k].1, &mut st, &run.shared) {
+                            return fail(e);
                         }
                     }
-                    let s = system.as_mut().expect("instantiated above");
-                    if let Err(e) = train_seed(s, &mut st, shared) {
-                        shared.cancel.store(true, Ordering::Relaxed);
-                        errors.lock().unwrap_or_else(|p| p.into_inner()).push(e);
-                        return;
+                    let seed = st.seed;
+                    drop(st);
+                    if let Err(e) = on_seed(r, seed) {
+                        return fail(e);
                     }
                 }
             });
         }
     });
-    shared.progress.finish();
-    drop(slots);
+    for run in &runs {
+        run.shared.progress.finish();
+    }
     let errors = errors.into_inner().unwrap_or_else(|p| p.into_inner());
     // The first error is the cause; the others say they stopped because of it.
     if let Some(e) = errors
@@ -413,36 +383,163 @@ pub fn train(sys: &LoadedSystem, cfg: &TrainConfig) -> Result<TrainOutcome> {
     {
         return Err(e.clone());
     }
-    drop(shared);
-    let mut rows = curve::read(&curve_path)?;
-    rows.sort_by_key(|r| (r.seed, r.iteration));
-    curve::rewrite(&curve_path, &rows)?;
-    let _ = std::fs::remove_dir_all(cfg.out.join(checkpoint::WORK_DIR));
-    let seeds: Vec<SeedResult> = states
-        .iter()
-        .map(|s| SeedResult {
-            seed: s.seed,
-            iterations: s.iteration,
-            updates: s.updates,
-            r_tot: s.r_tot,
-            greedy_mpg: s.greedy.map(|g| g.mpg),
-            greedy_fuel_g: s.greedy.map(|g| g.fuel_g),
-            greedy_soc_final: s.greedy.map(|g| g.soc_final),
-            greedy_battery_energy_j: s.greedy.map(|g| g.battery_energy_j),
-            episodes: s.episodes,
-            loop_seconds: s.loop_seconds,
+    runs.into_iter().map(Run::finish).collect()
+}
+
+/// A training folder opened for training: locked, its manifest checked, its curve cut back to the committed
+/// iterations.
+struct Opened<'a> {
+    sys: &'a LoadedSystem,
+    cfg: &'a TrainConfig,
+    t_start: Instant,
+    feed: ReferenceFeed,
+    curve_path: PathBuf,
+    rows: Vec<Row>,
+    committed: BTreeMap<u64, u64>,
+    /// Held until the training ends; the lock goes with the process, also when it is killed.
+    lock: std::fs::File,
+}
+
+/// An opened training with its seeds' states, ready for the pool.
+struct Run<'a> {
+    sys: &'a LoadedSystem,
+    t_start: Instant,
+    curve_path: PathBuf,
+    shared: Shared<'a>,
+    states: Vec<Mutex<SeedState>>,
+    _lock: &'a std::fs::File,
+}
+
+impl<'a> Opened<'a> {
+    fn open(sys: &'a LoadedSystem, cfg: &'a TrainConfig) -> Result<Opened<'a>> {
+        let t_start = Instant::now();
+        if cfg.seeds.is_empty() {
+            bail!("no seeds to train");
+        }
+        let cycle = reference::load_cycle(&cfg.cycle)?;
+        let feed = ReferenceFeed::new(&cycle, STEP)?;
+        paths::output_dir(&cfg.out)?;
+        // One training per folder at a time.
+        let lock_path = cfg.out.join(".lock");
+        let lock = std::fs::File::create(&lock_path)
+            .map_err(|e| io_error(&lock_path, "cannot create the lock file", e))?;
+        if lock.try_lock().is_err() {
+            bail!(
+                "{}: another hevsim train is running in this folder",
+                cfg.out.display()
+            );
+        }
+        check_manifest(&cfg.out, cfg)?;
+
+        // Committed iterations of every seed, then the learning curve cut back to them.
+        let curve_path = cfg.out.join("learning_curve.csv");
+        let mut rows = curve::read(&curve_path)?;
+        let mut committed: BTreeMap<u64, u64> = BTreeMap::new();
+        for &s in cfg.seeds.iter().chain(rows.iter().map(|r| &r.seed)) {
+            if let std::collections::btree_map::Entry::Vacant(e) = committed.entry(s) {
+                e.insert(Checkpoint::new(&cfg.out, s).committed_iteration()?);
+            }
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        rows.retain(|r| r.iteration <= committed[&r.seed] && seen.insert((r.seed, r.iteration)));
+        rows.sort_by_key(|r| (r.seed, r.iteration));
+        curve::rewrite(&curve_path, &rows)?;
+        Ok(Opened {
+            sys,
+            cfg,
+            t_start,
+            feed,
+            curve_path,
+            rows,
+            committed,
+            lock,
         })
-        .collect();
-    let outcome = TrainOutcome {
-        cycle: cfg.cycle.clone(),
-        warm_start: cfg.warm_start.clone(),
-        iterations: cfg.iterations,
-        episodes: seeds.iter().map(|s| s.episodes).sum(),
-        loop_seconds: seeds.iter().map(|s| s.loop_seconds).sum(),
-        seeds,
-        wall_seconds: t_start.elapsed().as_secs_f64(),
-    };
-    crate::commands::write_json(&cfg.out.join("summary.json"), &outcome)?;
-    drop(lock);
-    Ok(outcome)
+    }
+
+    fn run(&'a self, cancel: &'a AtomicBool) -> Result<Run<'a>> {
+        let cfg = self.cfg;
+        let states: Vec<SeedState> = cfg
+            .seeds
+            .iter()
+            .map(|&seed| {
+                let last = self.rows.iter().rev().find(|r| r.seed == seed);
+                let iteration = self.committed[&seed];
+                if iteration > 0 && last.map(|r| r.iteration) != Some(iteration) {
+                    eprintln!(
+                        "hevsim train: warning: seed {seed}: learning_curve.csv lacks rows up to iteration \
+                         {iteration} of {}; continuing without them",
+                        Checkpoint::new(&cfg.out, seed).committed.display()
+                    );
+                }
+                SeedState {
+                    seed,
+                    checkpoint: Checkpoint::new(&cfg.out, seed),
+                    iteration,
+                    greedy: last.and_then(|r| r.greedy),
+                    updates: last.map_or(0, |r| r.updates),
+                    r_tot: last.map_or(0.0, |r| r.greedy_return),
+                    episodes: 0,
+                    loop_seconds: 0.0,
+                }
+            })
+            .collect();
+        let total = cfg.iterations * cfg.seeds.len() as u64;
+        let done: u64 = states.iter().map(|s| s.iteration.min(cfg.iterations)).sum();
+        Ok(Run {
+            sys: self.sys,
+            t_start: self.t_start,
+            curve_path: self.curve_path.clone(),
+            shared: Shared {
+                cfg,
+                feed: &self.feed,
+                curve: Mutex::new(CurveWriter::open(&self.curve_path)?),
+                progress: Progress::new(total, done, cfg.quiet),
+                cancel,
+            },
+            states: states.into_iter().map(Mutex::new).collect(),
+            _lock: &self.lock,
+        })
+    }
+}
+
+impl Run<'_> {
+    /// The curve in (seed, iteration) order, the working files removed, DIR/summary.json written.
+    fn finish(self) -> Result<TrainOutcome> {
+        let cfg = self.shared.cfg;
+        drop(self.shared);
+        let mut rows = curve::read(&self.curve_path)?;
+        rows.sort_by_key(|r| (r.seed, r.iteration));
+        curve::rewrite(&self.curve_path, &rows)?;
+        let _ = std::fs::remove_dir_all(cfg.out.join(checkpoint::WORK_DIR));
+        let seeds: Vec<SeedResult> = self
+            .states
+            .into_iter()
+            .map(|m| {
+                let s = m.into_inner().unwrap_or_else(|p| p.into_inner());
+                SeedResult {
+                    seed: s.seed,
+                    iterations: s.iteration,
+                    updates: s.updates,
+                    r_tot: s.r_tot,
+                    greedy_mpg: s.greedy.map(|g| g.mpg),
+                    greedy_fuel_g: s.greedy.map(|g| g.fuel_g),
+                    greedy_soc_final: s.greedy.map(|g| g.soc_final),
+                    greedy_battery_energy_j: s.greedy.map(|g| g.battery_energy_j),
+                    episodes: s.episodes,
+                    loop_seconds: s.loop_seconds,
+                }
+            })
+            .collect();
+        let outcome = TrainOutcome {
+            cycle: cfg.cycle.clone(),
+            warm_start: cfg.warm_start.clone(),
+            iterations: cfg.iterations,
+            episodes: seeds.iter().map(|s| s.episodes).sum(),
+            loop_seconds: seeds.iter().map(|s| s.loop_seconds).sum(),
+            seeds,
+            wall_seconds: self.t_start.elapsed().as_secs_f64(),
+        };
+        crate::commands::write_json(&cfg.out.join("summary.json"), &outcome)?;
+        Ok(outcome)
+    }
 }
