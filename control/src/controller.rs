@@ -150,6 +150,9 @@ pub struct Settings {
     pub seed: u64,
     /// The Q-table file; `None`: learning state kept in memory only.
     pub qtable_path: Option<PathBuf>,
+    /// Save the file durably (fsync of the file and its folder at every save); `false`: atomically only, for a
+    /// caller that makes its own checkpoints durable ([`persist::save_with`]).
+    pub qtable_sync: bool,
     /// Step of the ECMS baseline's fine grid \[N.m\] (over the action span, anchored at 0 N.m).
     pub ecms_grid_step_nm: f64,
     /// `strategy = Ecms`: also evaluate the model's electric torque (engine off; see [`crate::ecms`]). Default
@@ -173,6 +176,7 @@ impl Default for Settings {
             config: QConfig::paper(),
             seed: 0,
             qtable_path: None,
+            qtable_sync: true,
             ecms_grid_step_nm: 1.0,
             ecms_electric_candidate: true,
             episode_capacity: Episode::DEFAULT_CAPACITY,
@@ -191,6 +195,7 @@ impl fmt::Debug for Settings {
             .field("config", &self.config)
             .field("seed", &self.seed)
             .field("qtable_path", &self.qtable_path)
+            .field("qtable_sync", &self.qtable_sync)
             .field("ecms_grid_step_nm", &self.ecms_grid_step_nm)
             .field("ecms_electric_candidate", &self.ecms_electric_candidate)
             .field("episode_capacity", &self.episode_capacity)
@@ -344,6 +349,7 @@ pub struct Controller {
     config: QConfig,
     seed: u64,
     qtable_path: Option<PathBuf>,
+    qtable_sync: bool,
     model: Option<Box<dyn PowertrainModel + Send>>,
     space: StateSpace,
     learning: LearningState,
@@ -413,6 +419,7 @@ impl Controller {
             config,
             seed,
             qtable_path,
+            qtable_sync,
             ecms_grid_step_nm,
             ecms_electric_candidate,
             episode_capacity,
@@ -523,6 +530,7 @@ impl Controller {
             config,
             seed,
             qtable_path,
+            qtable_sync,
             model,
             space,
             learning: learning_state,
@@ -791,7 +799,7 @@ impl Controller {
         let backup = self.qtable_path.as_ref().map(|_| self.learning.clone());
         let ev = self.learning.finish_run(&plan, &self.episode)?;
         if let Some(p) = &self.qtable_path {
-            if let Err(e) = persist::save(p, &self.learning) {
+            if let Err(e) = persist::save_with(p, &self.learning, self.qtable_sync) {
                 if let Some(b) = backup {
                     self.learning = b;
                 }

@@ -654,11 +654,18 @@ pub fn load_compatible(
     Ok(Some(st))
 }
 
-/// Write the learning state to `path` atomically (see the module documentation).
+/// Write the learning state to `path` atomically and durably (see the module documentation).
 pub fn save(path: &Path, state: &LearningState) -> Result<(), ControlError> {
+    save_with(path, state, true)
+}
+
+/// [`save`]; with `sync = false` the file is still replaced atomically (a crash of the process leaves the old file
+/// or the new one) but not fsynced, so a power loss may lose it: for a caller that makes its own checkpoints
+/// durable, as `hevsim train` does at every commit.
+pub fn save_with(path: &Path, state: &LearningState, sync: bool) -> Result<(), ControlError> {
     let text =
         to_json(state).map_err(|p| ControlError::file(path, format!("refusing to write: {p}")))?;
-    match write_atomic(path, text.as_bytes(), None) {
+    match write_atomic(path, text.as_bytes(), None, sync) {
         Ok(()) => {
             Memo::with(|m| m.put(path, text.into_bytes(), state.clone()));
             Ok(())
@@ -719,12 +726,14 @@ pub fn check_writable(path: &Path) -> Result<(), ControlError> {
     Ok(())
 }
 
-/// Write `bytes` to `path` through a temporary file + fsync + rename + directory fsync. `crash_after = Some(n)`
-/// (tests only) stops after writing n bytes of the temporary file, as a crash would, and returns an error.
+/// Write `bytes` to `path` through a temporary file + fsync + rename + directory fsync (without the fsyncs when
+/// `sync` is false). `crash_after = Some(n)` (tests only) stops after writing n bytes of the temporary file, as a
+/// crash would, and returns an error.
 pub(crate) fn write_atomic(
     path: &Path,
     bytes: &[u8],
     crash_after: Option<usize>,
+    sync: bool,
 ) -> Result<(), ControlError> {
     const OP: &str = "write Q-table file";
     let tmp = temp_path(path)?;
@@ -744,14 +753,16 @@ pub(crate) fn write_atomic(
             tmp.display()
         )));
     }
-    let written = f.write_all(bytes).and_then(|_| f.sync_all());
+    let written = f
+        .write_all(bytes)
+        .and_then(|_| if sync { f.sync_all() } else { Ok(()) });
     drop(f);
     if let Err(e) = written.and_then(|_| fs::rename(&tmp, path)) {
         let _ = fs::remove_file(&tmp);
         return Err(ControlError::io(path, OP, &e));
     }
     #[cfg(unix)]
-    {
+    if sync {
         if let Ok(d) = fs::File::open(parent_dir(path)) {
             d.sync_all()
                 .map_err(|e| ControlError::io(path, "sync the directory of Q-table file", &e))?;
@@ -873,6 +884,19 @@ mod tests {
         let _ = fs::remove_dir_all(&d);
     }
 
+    /// Without sync the file is the same and is still replaced through a temporary file, which does not remain.
+    #[test]
+    fn unsynced_save_writes_the_same_file_atomically() {
+        let d = scratch("nosync");
+        let (a, b) = (d.join("a.json"), d.join("b.json"));
+        let st = learned();
+        save(&a, &st).unwrap();
+        save_with(&b, &st, false).unwrap();
+        assert_eq!(fs::read(&a).unwrap(), fs::read(&b).unwrap());
+        assert_eq!(fs::read_dir(&d).unwrap().count(), 2);
+        let _ = fs::remove_dir_all(&d);
+    }
+
     #[test]
     fn crash_during_save_keeps_the_previous_file() {
         let d = scratch("crash");
@@ -882,7 +906,7 @@ mod tests {
         let new = learned();
         let text = to_json(&new).unwrap();
         for cut in [0, 1, 100, text.len() / 2, text.len() - 1, text.len()] {
-            let e = write_atomic(&p, text.as_bytes(), Some(cut)).unwrap_err();
+            let e = write_atomic(&p, text.as_bytes(), Some(cut), true).unwrap_err();
             assert!(e.to_string().contains("simulated crash"));
             // the partial temporary file exists, the target is untouched and still loads
             assert!(temp_path(&p).unwrap().exists());

@@ -129,6 +129,7 @@ unsafe fn instance<'a, M: Model>(c: fmi2Component) -> Option<&'a mut Instance<M>
 
 /// Runs `body` on the instance if `c` is one of ours and the call is allowed in its state; turns a panic into a
 /// logged fmi2Error and the error state.
+#[inline]
 fn call<M: Model>(
     c: fmi2Component,
     func: &str,
@@ -443,37 +444,40 @@ pub unsafe fn reset<M: Model>(c: fmi2Component) -> fmi2Status {
     })
 }
 
+#[inline]
 fn lookup<M: Model>(
     inst: &Instance<M>,
     func: &str,
     vr: u32,
     ty: VarType,
 ) -> Result<&'static Var, fmi2Status> {
-    let md = M::description();
-    match md.variable(vr, ty) {
+    match M::description().variable(vr, ty) {
         Some(v) => Ok(v),
-        None => {
-            let other: Vec<String> = md
-                .variables
-                .iter()
-                .filter(|v| v.vr == vr)
-                .map(|v| format!("{} is {}", v.name, v.ty.xml_name()))
-                .collect();
-            let hint = if other.is_empty() {
-                String::new()
-            } else {
-                format!(" ({})", other.join(", "))
-            };
-            Err(fail(
-                inst,
-                func,
-                &format!(
-                    "no {} variable has value reference {vr}{hint}",
-                    ty.xml_name()
-                ),
-            ))
-        }
+        None => Err(no_variable(inst, func, vr, ty)),
     }
+}
+
+#[cold]
+fn no_variable<M: Model>(inst: &Instance<M>, func: &str, vr: u32, ty: VarType) -> fmi2Status {
+    let other: Vec<String> = M::description()
+        .variables
+        .iter()
+        .filter(|v| v.vr == vr)
+        .map(|v| format!("{} is {}", v.name, v.ty.xml_name()))
+        .collect();
+    let hint = if other.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", other.join(", "))
+    };
+    fail(
+        inst,
+        func,
+        &format!(
+            "no {} variable has value reference {vr}{hint}",
+            ty.xml_name()
+        ),
+    )
 }
 
 fn set_phase(s: State) -> SetPhase {
@@ -484,6 +488,7 @@ fn set_phase(s: State) -> SetPhase {
     }
 }
 
+#[inline]
 fn check_pointers<M: Model>(
     inst: &Instance<M>,
     func: &str,
@@ -593,7 +598,16 @@ unsafe fn get_values<M: Model, T>(
     })
 }
 
+#[inline]
 fn check_real(var: &Var, v: f64) -> Result<(), String> {
+    if v.is_finite() && var.min.is_none_or(|lo| v >= lo) && var.max.is_none_or(|hi| v <= hi) {
+        return Ok(());
+    }
+    real_refused(var, v)
+}
+
+#[cold]
+fn real_refused(var: &Var, v: f64) -> Result<(), String> {
     if !v.is_finite() {
         return Err(format!("value {v} is not finite"));
     }

@@ -177,6 +177,7 @@ impl Var {
     }
 
     /// Whether the importer may set this variable in the given phase (FMI 2.0 section 4.2.4 / 2.2.7).
+    #[inline]
     pub fn settable_in(&self, phase: SetPhase) -> bool {
         match (self.causality, self.variability, phase) {
             (Causality::Output | Causality::CalculatedParameter, _, _) => false,
@@ -252,6 +253,8 @@ fn type_slot(ty: VarType) -> usize {
 }
 
 impl ModelDescription {
+    /// The variable of `(vr, ty)`: every get and set looks each value reference up here, so it stays inlinable.
+    #[inline]
     pub fn variable(&self, vr: u32, ty: VarType) -> Option<&'static Var> {
         let table = self.index.0.get_or_init(|| {
             let n = self

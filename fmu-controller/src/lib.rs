@@ -42,6 +42,7 @@ struct Parameters {
     maps_dir: String,
     ecms_electric_candidate: bool,
     aecms_electric_candidate: bool,
+    qtable_sync: bool,
     reals: Reals,
     /// The learning-configuration Reals ([`PRESET_REALS`]) the importer set since instantiation.
     explicit: Vec<u32>,
@@ -192,6 +193,7 @@ impl ControllerFmu {
             config,
             seed: p.seed as u64,
             qtable_path: (!p.qtable_path.is_empty()).then(|| PathBuf::from(&p.qtable_path)),
+            qtable_sync: p.qtable_sync,
             model,
             ecms_electric_candidate: p.ecms_electric_candidate,
             aecms: AecmsParams {
@@ -315,6 +317,7 @@ impl Model for ControllerFmu {
             }
             vr::ECMS_ELECTRIC_CANDIDATE => self.p.ecms_electric_candidate,
             vr::AECMS_ELECTRIC_CANDIDATE => self.p.aecms_electric_candidate,
+            vr::QTABLE_SYNC => self.p.qtable_sync,
             _ => false,
         }
     }
@@ -323,6 +326,7 @@ impl Model for ControllerFmu {
         match r {
             vr::ECMS_ELECTRIC_CANDIDATE => self.p.ecms_electric_candidate = v,
             vr::AECMS_ELECTRIC_CANDIDATE => self.p.aecms_electric_candidate = v,
+            vr::QTABLE_SYNC => self.p.qtable_sync = v,
             _ => return Err(format!("Boolean value reference {r} is not settable")),
         }
         Ok(())

@@ -73,6 +73,8 @@ variables! {
             .desc("Adaptive ECMS: upper bound of the factor"),
         AECMS_ELECTRIC_CANDIDATE = 321 => Var::boolean("aecms_electric_candidate").parameter().start_boolean(true)
             .desc("Adaptive ECMS also considers the engine-off EM torque"),
+        QTABLE_SYNC = 322 => Var::boolean("qtable_sync").parameter().start_boolean(true)
+            .desc("Save the Q-table file durably: fsync it and its folder at every save. false: atomically only (temporary file and rename; a power loss may lose the last saves), for a master that makes its own checkpoints durable, as hevsim train does"),
     }
 }
 

@@ -105,6 +105,8 @@ struct ControllerVars {
     /// strategy, warm_start, learning, qtable_path (String), seed (Integer).
     strings: [u32; 4],
     seed: u32,
+    /// `qtable_sync` (Boolean parameter), when the controller has it.
+    qtable_sync: Option<u32>,
 }
 
 fn controller_vars(md: &ModelDescription, fmu: &Path) -> Result<ControllerVars> {
@@ -148,6 +150,9 @@ fn controller_vars(md: &ModelDescription, fmu: &Path) -> Result<ControllerVars> 
             var("qtable_path", par, ScalarType::String)?,
         ],
         seed: var("seed", par, ScalarType::Integer)?,
+        qtable_sync: connections::find_typed(md, "qtable_sync", &[par], ScalarType::Boolean)
+            .ok()
+            .map(|v| v.value_reference),
     })
 }
 
@@ -405,6 +410,7 @@ impl LoadedSystem {
             plant_path: self.plant_path.clone(),
             controller_path: self.controller_path.clone(),
             fresh: true,
+            qtable_sync: None,
         })
     }
 }
@@ -473,6 +479,8 @@ pub struct System {
     controller_path: PathBuf,
     /// No run yet since instantiation (no reset needed).
     fresh: bool,
+    /// Value of the controller's `qtable_sync` for every run; `None`: left at the FMU's default.
+    qtable_sync: Option<bool>,
     real_buf: Vec<f64>,
     int_buf: Vec<i32>,
     /// Our signals (our units).
@@ -490,6 +498,12 @@ enum Who {
 impl System {
     pub fn wiring(&self) -> &Wiring {
         &self.w
+    }
+
+    /// Set the controller's `qtable_sync` for every following run (if it has that parameter): training turns the
+    /// per-save fsync off because it makes its own checkpoints durable.
+    pub fn set_qtable_sync(&mut self, sync: bool) {
+        self.qtable_sync = Some(sync);
     }
 
     fn fail(&self, who: Who, t: f64, e: FmiError) -> Error {
@@ -527,6 +541,10 @@ impl System {
                 ],
             )
             .and_then(|()| self.controller.set_integer(&[c.seed], &[setup.seed]))
+            .and_then(|()| match (c.qtable_sync, self.qtable_sync) {
+                (Some(vr), Some(v)) => self.controller.set_boolean(&[vr], &[v]),
+                _ => Ok(()),
+            })
             .and_then(|()| params::apply(&mut self.controller, &w.controller_params))
             .map_err(|e| tc(self, e))?;
         let stop = Some(feed.end_time());

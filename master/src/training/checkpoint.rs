@@ -4,15 +4,18 @@
 //! a working copy, `DIR/.inprogress/qtable_seed<k>.json`, and publishes it as `DIR/qtable_seed<k>.json` (the
 //! committed table) only once an iteration is complete and its learning-curve row is on disk:
 //!
-//! 1. runs of iteration i read and write the working file (the controller writes atomically);
-//! 2. when the controller reports iteration i complete (after fmi2Terminate), the row of i is appended to
-//!    learning_curve.csv and fsynced;
-//! 3. the working file is renamed over the committed one (atomic), and hard-linked back as the next working file.
+//! 1. runs read and write the working file (the controller replaces it atomically, without fsync:
+//!    `qtable_sync = false`, since durability is this module's job);
+//! 2. completed iterations are committed about once a second ([`COMMIT_EVERY`]) and at the last iteration: their
+//!    learning-curve rows are appended to learning_curve.csv and fsynced, then the working file is fsynced, renamed
+//!    over the committed one (atomic), the folder fsynced, and the file hard-linked back as the next working file.
 //!
-//! So the committed table is always a complete file at an iteration boundary, and learning_curve.csv is never
-//! behind it; at most one row ahead, which a resume drops (rows with an iteration above the committed table's).
-//! A kill at any point loses at most the iteration in progress, and since every run's random draws depend only on
-//! (seed, iteration), redoing it reproduces an uninterrupted training bit for bit.
+//! So the committed table is always a complete, durable file at an iteration boundary, and learning_curve.csv is
+//! never behind it; at most the rows of one commit ahead, which a resume drops (rows with an iteration above the
+//! committed table's). A kill, or a power loss, at any point loses at most the iterations since the last commit
+//! (about a second of work), and since every run's random draws depend only on (seed, iteration), redoing them
+//! reproduces an uninterrupted training bit for bit. Committing every iteration instead, with the controller's
+//! fsync at every run, cost about a tenth of the training time.
 
 use std::path::{Path, PathBuf};
 
@@ -21,6 +24,9 @@ use crate::error::{io_error, Result};
 
 /// Folder of the working files, inside the training folder.
 pub const WORK_DIR: &str = ".inprogress";
+
+/// Wall time between commits of a seed's completed iterations.
+pub const COMMIT_EVERY: std::time::Duration = std::time::Duration::from_secs(1);
 
 /// The committed and working Q-table files of one seed.
 #[derive(Debug, Clone)]
@@ -79,10 +85,22 @@ impl Checkpoint {
         Ok(())
     }
 
-    /// Publish the working file as the committed table, then take a new working file from it.
+    /// Publish the working file as the committed table, durably (the controller saves the working file without
+    /// fsync), then take a new working file from it.
     pub fn commit(&self) -> Result<()> {
+        let sync = |p: &Path| std::fs::File::open(p).and_then(|f| f.sync_all());
+        sync(&self.work).map_err(|e| io_error(&self.work, "cannot sync the Q-table file", e))?;
         std::fs::rename(&self.work, &self.committed)
             .map_err(|e| io_error(&self.committed, "cannot commit the Q-table file", e))?;
+        #[cfg(unix)]
+        if let Some(dir) = self.committed.parent() {
+            let dir = if dir.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                dir
+            };
+            sync(dir).map_err(|e| io_error(dir, "cannot sync the training folder", e))?;
+        }
         link_or_copy(&self.committed, &self.work)
     }
 }

@@ -174,10 +174,11 @@ impl CurveWriter {
         })
     }
 
-    /// Append one row in a single write and fsync it.
-    pub fn append(&mut self, row: &Row) -> Result<()> {
+    /// Append rows in a single write and fsync them.
+    pub fn append(&mut self, rows: &[Row]) -> Result<()> {
         let err = |e| io_error(&self.path, "cannot append to the learning curve", e);
-        self.file.write_all(row.to_line().as_bytes()).map_err(err)?;
+        let text: String = rows.iter().map(Row::to_line).collect();
+        self.file.write_all(text.as_bytes()).map_err(err)?;
         self.file.sync_data().map_err(err)
     }
 }

@@ -189,6 +189,9 @@ fn train_seed(system: &mut System, st: &mut SeedState, sh: &Shared) -> Result<()
             .to_string(),
     };
     let mut exploration: Option<(f64, bool)> = None;
+    // Completed iterations not yet committed, and when the last commit was.
+    let mut pending: Vec<Row> = Vec::new();
+    let mut last_commit = Instant::now();
     loop {
         if sh.cancel.load(Ordering::Relaxed) {
             bail!("seed {}: stopped because another seed failed", st.seed);
@@ -271,11 +274,17 @@ fn train_seed(system: &mut System, st: &mut SeedState, sh: &Shared) -> Result<()
                 greedy: st.greedy,
                 updates: st.updates,
             };
-            sh.curve
-                .lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .append(&row)?;
-            st.checkpoint.commit()?;
+            pending.push(row);
+            let last = st.iteration >= cfg.iterations;
+            if last || last_commit.elapsed() >= checkpoint::COMMIT_EVERY {
+                sh.curve
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .append(&pending)?;
+                st.checkpoint.commit()?;
+                pending.clear();
+                last_commit = Instant::now();
+            }
             sh.progress.inc(|| {
                 format!(
                     "seed {}: greedy {}",
@@ -286,7 +295,7 @@ fn train_seed(system: &mut System, st: &mut SeedState, sh: &Shared) -> Result<()
                     ))
                 )
             });
-            if st.iteration >= cfg.iterations {
+            if last {
                 return Ok(());
             }
         }
@@ -351,7 +360,9 @@ pub fn train_many(
                         let k = match systems.iter().position(|(s, _)| *s == key) {
                             Some(k) => k,
                             None => match run.sys.instantiate(&format!("-{w}")) {
-                                Ok(s) => {
+                                Ok(mut s) => {
+                                    // Commits make the table durable (see checkpoint).
+                                    s.set_qtable_sync(false);
                                     systems.push((key, s));
                                     systems.len() - 1
                                 }
