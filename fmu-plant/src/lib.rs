@@ -8,7 +8,7 @@ use hevsim_model_description::plant::{self, vr};
 use hevsim_model_description::powertrain_params as pt;
 use hevsim_powertrain::maps::Maps;
 use hevsim_powertrain::params::PlantParams;
-use hevsim_powertrain::plant::{Plant, PlantOutputs, PlantState};
+use hevsim_powertrain::plant::{Plant, PlantState};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::Arc;
@@ -57,9 +57,6 @@ impl PlantFmu {
             Plant::new(self.params.clone(), self.maps.clone()).map_err(|e| e.to_string())?;
         Ok(())
     }
-    fn outputs(&self) -> PlantOutputs {
-        self.plant.outputs()
-    }
 }
 
 impl Model for PlantFmu {
@@ -93,7 +90,11 @@ impl Model for PlantFmu {
     }
 
     fn get_real(&self, r: u32) -> f64 {
-        let o = self.outputs();
+        let o = self.plant.outputs_except_operating_point();
+        let [engine_torque, engine_speed, em_torque] = match r {
+            vr::ENGINE_TORQUE | vr::ENGINE_SPEED | vr::EM_TORQUE => self.plant.deferred_outputs(),
+            _ => [f64::NAN; 3],
+        };
         match r {
             vr::SPEED_REF => self.inputs.speed_ref,
             vr::EM_TORQUE_CMD => self.inputs.em_torque_cmd,
@@ -102,9 +103,9 @@ impl Model for PlantFmu {
             vr::SOC => o.soc,
             vr::FUEL_RATE => o.fuel_rate,
             vr::BATTERY_POWER => o.battery_power,
-            vr::ENGINE_TORQUE => o.engine_torque,
-            vr::ENGINE_SPEED => o.engine_speed,
-            vr::EM_TORQUE => o.em_torque,
+            vr::ENGINE_TORQUE => engine_torque,
+            vr::ENGINE_SPEED => engine_speed,
+            vr::EM_TORQUE => em_torque,
             vr::EM_SPEED => o.em_speed,
             vr::FUEL_MASS => o.fuel_mass,
             vr::DISTANCE => o.distance,
@@ -129,7 +130,7 @@ impl Model for PlantFmu {
 
     fn get_integer(&self, r: u32) -> i32 {
         match r {
-            vr::GEAR => self.outputs().gear,
+            vr::GEAR => self.plant.outputs_except_operating_point().gear,
             _ => pt::get_integer(&self.params, r).unwrap_or(0),
         }
     }

@@ -257,7 +257,31 @@ impl std::error::Error for StepError {}
 pub struct Plant {
     pt: Powertrain,
     driver: Driver,
+    /// `state.outputs` holds every output except the three of [`Deferred`].
     state: PlantState,
+    deferred: Deferred,
+}
+
+/// Engine torque, engine speed and EM torque at the communication point need a powertrain evaluation of their own;
+/// it is made when one of them is first read after a step. A master that reads only the controller's inputs at most
+/// steps (training) saves one evaluation per step.
+#[derive(Clone, Debug)]
+struct Deferred {
+    /// End-of-step reference and EM command they are evaluated with.
+    speed_ref: f64,
+    em_torque_cmd: f64,
+    /// (engine_torque, engine_speed, em_torque) once evaluated.
+    values: std::cell::Cell<Option<[f64; 3]>>,
+}
+
+impl Deferred {
+    fn new(speed_ref: f64, em_torque_cmd: f64) -> Deferred {
+        Deferred {
+            speed_ref,
+            em_torque_cmd,
+            values: std::cell::Cell::new(None),
+        }
+    }
 }
 
 impl Plant {
@@ -266,7 +290,12 @@ impl Plant {
         let pt = Powertrain::try_new(params, maps)?;
         let driver = Driver::new(&pt.params);
         let state = Plant::initial_state(&pt);
-        let mut plant = Plant { pt, driver, state };
+        let mut plant = Plant {
+            pt,
+            driver,
+            state,
+            deferred: Deferred::new(0.0, 0.0),
+        };
         plant.update_outputs(0.0, 0.0);
         Ok(plant)
     }
@@ -301,15 +330,48 @@ impl Plant {
         &self.pt
     }
     pub fn outputs(&self) -> PlantOutputs {
-        self.state.outputs
+        let mut o = self.state.outputs;
+        [o.engine_torque, o.engine_speed, o.em_torque] = self.deferred_outputs();
+        o
+    }
+
+    /// [`Self::outputs`] without evaluating the deferred three (engine torque and speed, EM torque), which are then
+    /// stale: for readers of the other outputs.
+    pub fn outputs_except_operating_point(&self) -> &PlantOutputs {
+        &self.state.outputs
+    }
+
+    /// (engine_torque, engine_speed, em_torque) at the communication point.
+    pub fn deferred_outputs(&self) -> [f64; 3] {
+        let d = &self.deferred;
+        if let Some(v) = d.values.get() {
+            return v;
+        }
+        let s = &self.state;
+        let v = s.vehicle.speed;
+        let pedals = self.driver.peek(&s.driver, d.speed_ref.max(0.0), v);
+        let gear = self.pt.select_gear(v, s.gear);
+        let cmd = EmCommand::new(&self.pt.maps, d.em_torque_cmd);
+        let op = self.evaluate(v, gear, &pedals, cmd, self.pt.params.substep);
+        let out = [op.engine_torque, op.engine_speed, op.em_torque];
+        d.values.set(Some(out));
+        out
     }
     pub fn ledger(&self) -> &EnergyLedger {
         &self.state.ledger
     }
     pub fn state(&self) -> PlantState {
-        self.state.clone()
+        PlantState {
+            outputs: self.outputs(),
+            ..self.state.clone()
+        }
     }
     pub fn set_state(&mut self, s: PlantState) {
+        let o = &s.outputs;
+        self.deferred = Deferred::new(0.0, 0.0);
+        self.deferred
+            .values
+            .set(Some([o.engine_torque, o.engine_speed, o.em_torque]));
         self.state = s;
     }
 
@@ -321,19 +383,15 @@ impl Plant {
         let v = s.vehicle.speed;
         let pedals = self.driver.peek(&s.driver, speed_ref.max(0.0), v);
         let gear = self.pt.select_gear(v, s.gear);
-        let cmd = EmCommand::new(&self.pt.maps, em_torque_cmd);
-        let op = self.evaluate(v, gear, &pedals, cmd, self.pt.params.substep);
         let o = &mut self.state.outputs;
         o.vehicle_speed = v;
         o.torque_demand = self.driver.torque_demand(&pedals);
         o.soc = self.state.soc;
-        o.engine_torque = op.engine_torque;
-        o.engine_speed = op.engine_speed;
-        o.em_torque = op.em_torque;
-        o.em_speed = op.em_speed;
-        o.gear = op.gear as i32;
+        o.em_speed = self.pt.em.speed(v);
+        o.gear = gear as i32;
         o.fuel_mass = self.state.fuel_mass;
         o.distance = self.state.vehicle.distance;
+        self.deferred = Deferred::new(speed_ref, em_torque_cmd);
     }
 
     #[inline]
