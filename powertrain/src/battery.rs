@@ -22,6 +22,8 @@ pub struct Battery {
     pub current_max: f64,
     pub soc_min: f64,
     pub soc_max: f64,
+    /// Cell-to-pack resistance factor `cells_series / cells_parallel`.
+    resistance_factor: f64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -54,6 +56,7 @@ impl Battery {
             current_max: p.battery_current_max,
             soc_min: p.soc_min,
             soc_max: p.soc_max,
+            resistance_factor: p.cells_series as f64 / p.cells_parallel as f64,
         }
     }
 
@@ -62,7 +65,7 @@ impl Battery {
     pub fn at_soc(&self, maps: &Maps, soc: f64, dt: f64) -> BatteryAtSoc {
         let (ocv, rd, rc) = maps.battery.eval(soc);
         let ocv = ocv * self.cells_series;
-        let k = self.cells_series / self.cells_parallel;
+        let k = self.resistance_factor;
         let (r_dis, r_chg) = (rd * k, rc * k);
         // Current bounds; the divisions are only taken when a bound can bind.
         let (q_dis, q_chg) = (

@@ -19,6 +19,8 @@ pub struct Driver {
     pub kd: f64,
     /// N.m at the transmission input for full accelerator.
     pub torque_ref: f64,
+    /// m, anti-windup bound of the integral (`1 / ki`), computed once rather than at every sub-step.
+    integral_limit: f64,
 }
 
 /// Controller memory: the integral of the speed error and the previous error (for the D term).
@@ -54,11 +56,16 @@ impl Pedals {
 
 impl Driver {
     pub fn new(p: &PlantParams) -> Driver {
+        Driver::with_gains(p.driver_kp, p.driver_ki, p.driver_kd, p.torque_ref)
+    }
+
+    pub fn with_gains(kp: f64, ki: f64, kd: f64, torque_ref: f64) -> Driver {
         Driver {
-            kp: p.driver_kp,
-            ki: p.driver_ki,
-            kd: p.driver_kd,
-            torque_ref: p.torque_ref,
+            kp,
+            ki,
+            kd,
+            torque_ref,
+            integral_limit: 1.0 / ki,
         }
     }
 
@@ -83,7 +90,7 @@ impl Driver {
         let d = self.derivative(s, error, dt);
         let mut integral = s.integral + error * dt;
         if self.ki > 0.0 {
-            integral = integral.max(-1.0 / self.ki).min(1.0 / self.ki);
+            integral = integral.max(-self.integral_limit).min(self.integral_limit);
         }
         let u = self.kp * error + self.ki * integral + d;
         // Conditional integration: do not wind up further while saturated in the error's direction.
@@ -122,12 +129,7 @@ mod tests {
 
     #[test]
     fn clamps_and_does_not_wind_up() {
-        let d = Driver {
-            kp: 1.0,
-            ki: 0.5,
-            kd: 0.0,
-            torque_ref: 400.0,
-        };
+        let d = Driver::with_gains(1.0, 0.5, 0.0, 400.0);
         let mut s = DriverState::default();
         for _ in 0..100 {
             let p = d.update(&mut s, 5.0, 0.0, 0.1);

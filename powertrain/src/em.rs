@@ -15,6 +15,8 @@ use crate::units::RAD_S_TO_RPM;
 pub struct ElectricMachine {
     pub reduction: f64,
     pub mech_efficiency: f64,
+    /// `1 / mech_efficiency - 1`: reduction-gear loss per unit of shaft work while generating.
+    pub generating_gear_loss: f64,
     pub wheel_radius: f64,
     speed_per_v: f64,
     /// N at the wheels per N.m, motoring / generating.
@@ -69,6 +71,7 @@ impl ElectricMachine {
         ElectricMachine {
             reduction: p.em_reduction_ratio,
             mech_efficiency: p.em_mech_efficiency,
+            generating_gear_loss: p.em_mech_efficiency.recip() - 1.0,
             wheel_radius: p.wheel_radius,
             torque_min_rated: -maps.em_peak_torque.eval(0.0),
             speed_per_v: p.em_reduction_ratio / p.wheel_radius,
@@ -85,8 +88,14 @@ impl ElectricMachine {
 
     #[inline(always)]
     pub fn at_speed(&self, maps: &Maps, speed: f64) -> EmAtSpeed {
+        self.at_speed_from(maps, speed, &mut 0)
+    }
+
+    /// [`Self::at_speed`] with a cell hint on the loss map's speed axis ([`crate::maps::Axis::locate_from`]).
+    #[inline(always)]
+    pub fn at_speed_from(&self, maps: &Maps, speed: f64, hint: &mut usize) -> EmAtSpeed {
         let rpm = speed * RAD_S_TO_RPM;
-        let pos = maps.em_loss.x.locate(rpm);
+        let pos = maps.em_loss.x.locate_from(rpm, hint);
         let peak_torque = if maps.em_axes_shared {
             maps.em_peak_torque.eval_at(pos)
         } else {

@@ -57,6 +57,19 @@ impl Engine {
     /// Operating point for a transmission-input speed [rad/s] and a torque demand [N.m].
     #[inline(always)]
     pub fn operate(&self, maps: &Maps, input_speed: f64, torque_demand: f64) -> EngineOp {
+        self.operate_from(maps, input_speed, torque_demand, &mut [0, 0])
+    }
+
+    /// [`Self::operate`] with cell hints on the fuel map's (speed, torque) axes
+    /// ([`crate::maps::Axis::locate_from`]).
+    #[inline(always)]
+    pub fn operate_from(
+        &self,
+        maps: &Maps,
+        input_speed: f64,
+        torque_demand: f64,
+        hints: &mut [usize; 2],
+    ) -> EngineOp {
         let clutch_slip = input_speed < self.idle_speed;
         let speed = input_speed.max(self.idle_speed);
         if torque_demand <= 0.0 || speed > self.max_speed * (1.0 + 1e-12) {
@@ -66,7 +79,7 @@ impl Engine {
             };
         }
         let rpm = speed * RAD_S_TO_RPM;
-        let px = maps.engine_fuel.x.locate(rpm);
+        let px = maps.engine_fuel.x.locate_from(rpm, &mut hints[0]);
         let torque_max = if maps.engine_axes_shared {
             maps.engine_max_torque.eval_at(px)
         } else {
@@ -87,7 +100,7 @@ impl Engine {
             torque_max,
             fuel_rate: maps
                 .engine_fuel
-                .eval_at(px, maps.engine_fuel.y.locate(torque)),
+                .eval_at(px, maps.engine_fuel.y.locate_from(torque, &mut hints[1])),
         }
     }
 }

@@ -125,6 +125,23 @@ impl Axis {
         self.pts[self.pts.len() - 1]
     }
 
+    /// [`Self::locate`] starting from the cell `hint` (updated to the result): two comparisons when `x` is still in
+    /// that cell, as it mostly is from one plant sub-step to the next. Same result as `locate`, bit for bit.
+    #[inline(always)]
+    pub fn locate_from(&self, x: f64, hint: &mut usize) -> AxisPos {
+        let (pts, i) = (&self.pts[..], *hint);
+        // A uniform axis computes its fraction differently (and cheaply): no shortcut there.
+        if !self.uniform && i + 1 < pts.len() && x >= pts[i] && x < pts[i + 1] {
+            return AxisPos {
+                i,
+                f: (x - pts[i]) * self.inv_width[i],
+            };
+        }
+        let p = self.locate(x);
+        *hint = p.i;
+        p
+    }
+
     /// Cell and fraction of `x`, clamped to the axis ends (fraction 0 at the first point, 1 at the last).
     #[inline(always)]
     pub fn locate(&self, x: f64) -> AxisPos {

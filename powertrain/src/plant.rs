@@ -11,7 +11,7 @@ use crate::driver::{Driver, DriverState, Pedals};
 use crate::em::EmCommand;
 use crate::maps::Maps;
 use crate::params::{ParamError, PlantParams};
-use crate::powertrain::{OperatingPoint, Powertrain};
+use crate::powertrain::{CellHints, OperatingPoint, Powertrain};
 use crate::vehicle::VehicleState;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -260,6 +260,8 @@ pub struct Plant {
     /// `state.outputs` holds every output except the three of [`Deferred`].
     state: PlantState,
     deferred: Deferred,
+    /// Where the last sub-step's map lookups landed (speed only, not state: results do not depend on them).
+    hints: CellHints,
 }
 
 /// Engine torque, engine speed and EM torque at the communication point need a powertrain evaluation of their own;
@@ -295,6 +297,7 @@ impl Plant {
             driver,
             state,
             deferred: Deferred::new(0.0, 0.0),
+            hints: CellHints::default(),
         };
         plant.update_outputs(0.0, 0.0);
         Ok(plant)
@@ -352,7 +355,8 @@ impl Plant {
         let pedals = self.driver.peek(&s.driver, d.speed_ref.max(0.0), v);
         let gear = self.pt.select_gear(v, s.gear);
         let cmd = EmCommand::new(&self.pt.maps, d.em_torque_cmd);
-        let op = self.evaluate(v, gear, &pedals, cmd, self.pt.params.substep);
+        let hints = &mut CellHints::default();
+        let op = self.evaluate(v, gear, &pedals, cmd, self.pt.params.substep, hints);
         let out = [op.engine_torque, op.engine_speed, op.em_torque];
         d.values.set(Some(out));
         out
@@ -402,6 +406,7 @@ impl Plant {
         pedals: &Pedals,
         em_cmd: EmCommand,
         dt: f64,
+        hints: &mut CellHints,
     ) -> OperatingPoint {
         self.pt.evaluate_command(
             v,
@@ -411,6 +416,7 @@ impl Plant {
             pedals.brake,
             self.state.soc,
             dt,
+            hints,
         )
     }
 
@@ -473,7 +479,9 @@ impl Plant {
             .driver
             .update(&mut self.state.driver, speed_ref, v0, dt);
         let gear = self.pt.select_gear(v0, self.state.gear);
-        let op = self.evaluate(v0, gear, &pedals, em_cmd, dt);
+        let mut hints = self.hints;
+        let op = self.evaluate(v0, gear, &pedals, em_cmd, dt, &mut hints);
+        self.hints = hints;
         let pt = &self.pt;
         let load = pt.vehicle.road_load(v0);
         let m = pt
@@ -508,7 +516,7 @@ impl Plant {
         l.em_gear_loss += if op.em_torque >= 0.0 {
             w_em * (1.0 - pt.em.mech_efficiency)
         } else {
-            -w_em * (pt.em.mech_efficiency.recip() - 1.0)
+            -w_em * pt.em.generating_gear_loss
         };
         l.aero += load.aero * d;
         l.rolling += load.rolling * d;

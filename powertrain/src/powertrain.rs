@@ -70,6 +70,15 @@ pub struct OperatingPoint {
     pub demand_met: bool,
 }
 
+/// Cells the last evaluation found on the speed axes of the EM loss map and on both axes of the engine fuel map.
+/// The plant keeps them from one sub-step to the next, where most lookups then take two comparisons
+/// ([`crate::maps::Axis::locate_from`]); results are the same with any hints.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct CellHints {
+    em_speed: usize,
+    engine: [usize; 2],
+}
+
 /// Component models composed; cheap to clone (the maps are shared).
 #[derive(Clone, Debug)]
 pub struct Powertrain {
@@ -188,10 +197,12 @@ impl Powertrain {
         dt: f64,
     ) -> OperatingPoint {
         let cmd = EmCommand::new(&self.maps, em_cmd);
-        self.evaluate_command(speed_mps, gear, torque_demand, cmd, brake, soc, dt)
+        let hints = &mut CellHints::default();
+        self.evaluate_command(speed_mps, gear, torque_demand, cmd, brake, soc, dt, hints)
     }
 
-    /// [`Self::evaluate`] with the EM command located once ([`EmCommand`]), for callers that hold it.
+    /// [`Self::evaluate`] with the EM command located once ([`EmCommand`]) and the lookups started from `hints`, for
+    /// callers that hold them (the plant, over the sub-steps of a communication step).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub fn evaluate_command(
@@ -203,6 +214,7 @@ impl Powertrain {
         brake: f64,
         soc: f64,
         dt: f64,
+        hints: &mut CellHints,
     ) -> OperatingPoint {
         let em_cmd = cmd.torque;
         let maps = &*self.maps;
@@ -210,7 +222,9 @@ impl Powertrain {
         let gear = gear.clamp(1, 4);
         let w_in = self.gearbox.input_speed(v, gear);
         let bat: BatteryAtSoc = self.battery.at_soc(maps, soc, dt);
-        let ems: EmAtSpeed = self.em.at_speed(maps, self.em.speed(v));
+        let ems: EmAtSpeed = self
+            .em
+            .at_speed_from(maps, self.em.speed(v), &mut hints.em_speed);
 
         // 1. Supervisor's torque within the EM and battery limits.
         let sup = self.em.limit_command(maps, &ems, cmd, bat.p_min, bat.p_max);
@@ -232,7 +246,9 @@ impl Powertrain {
             SplitMode::Wheel => torque_demand - self.input_torque_for_em_torque(gear, sup.torque),
             SplitMode::Paper => torque_demand - em_cmd,
         };
-        let eng = self.engine.operate(maps, w_in, t_ice_dmd);
+        let eng = self
+            .engine
+            .operate_from(maps, w_in, t_ice_dmd, &mut hints.engine);
         let (i, r) = self.battery.current(&bat, em.power);
         let wheel_force =
             self.gearbox.wheel_force(eng.torque, gear) + self.em.wheel_force(em.torque);
