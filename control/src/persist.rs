@@ -726,6 +726,40 @@ pub fn check_writable(path: &Path) -> Result<(), ControlError> {
     Ok(())
 }
 
+/// Put `tmp` in place of `path`, atomically, for a file that is not fsynced. A rename over an existing file makes
+/// ext4 (`auto_da_alloc`) start writing the new file out at once, which costs about 0.1 ms per save; swapping the two
+/// names (`RENAME_EXCHANGE`: `path` is the old file or the new one at every instant) and removing the old one does
+/// not. Falls back to a rename where the swap is not available (no old file yet, another file system or system).
+fn replace_unsynced(tmp: &Path, path: &Path) -> std::io::Result<()> {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::unix::ffi::OsStrExt;
+        if let (Ok(a), Ok(b)) = (
+            std::ffi::CString::new(tmp.as_os_str().as_bytes()),
+            std::ffi::CString::new(path.as_os_str().as_bytes()),
+        ) {
+            // SAFETY: two valid NUL-terminated paths relative to the working directory; no memory is shared.
+            let rc = unsafe {
+                libc::renameat2(
+                    libc::AT_FDCWD,
+                    a.as_ptr(),
+                    libc::AT_FDCWD,
+                    b.as_ptr(),
+                    libc::RENAME_EXCHANGE,
+                )
+            };
+            if rc == 0 {
+                // `tmp` now names the old file. The new one is in place whatever happens next: a crash (or a
+                // failure) before the old one is removed leaves a stale temporary file, as a crash while writing
+                // would, which the next save replaces.
+                let _ = fs::remove_file(tmp);
+                return Ok(());
+            }
+        }
+    }
+    fs::rename(tmp, path)
+}
+
 /// Write `bytes` to `path` through a temporary file + fsync + rename + directory fsync (without the fsyncs when
 /// `sync` is false). `crash_after = Some(n)` (tests only) stops after writing n bytes of the temporary file, as a
 /// crash would, and returns an error.
@@ -757,7 +791,14 @@ pub(crate) fn write_atomic(
         .write_all(bytes)
         .and_then(|_| if sync { f.sync_all() } else { Ok(()) });
     drop(f);
-    if let Err(e) = written.and_then(|_| fs::rename(&tmp, path)) {
+    let replaced = written.and_then(|_| {
+        if sync {
+            fs::rename(&tmp, path)
+        } else {
+            replace_unsynced(&tmp, path)
+        }
+    });
+    if let Err(e) = replaced {
         let _ = fs::remove_file(&tmp);
         return Err(ControlError::io(path, OP, &e));
     }
@@ -889,11 +930,17 @@ mod tests {
     fn unsynced_save_writes_the_same_file_atomically() {
         let d = scratch("nosync");
         let (a, b) = (d.join("a.json"), d.join("b.json"));
-        let st = learned();
-        save(&a, &st).unwrap();
+        let mut st = learned();
         save_with(&b, &st, false).unwrap();
-        assert_eq!(fs::read(&a).unwrap(), fs::read(&b).unwrap());
-        assert_eq!(fs::read_dir(&d).unwrap().count(), 2);
+        // Over an existing file (the swap of names on Linux), twice.
+        for i in [1, 2] {
+            st.iteration = i;
+            save(&a, &st).unwrap();
+            save_with(&b, &st, false).unwrap();
+            assert_eq!(fs::read(&a).unwrap(), fs::read(&b).unwrap());
+            assert_eq!(load(&b).unwrap().iteration, i);
+            assert_eq!(fs::read_dir(&d).unwrap().count(), 2);
+        }
         let _ = fs::remove_dir_all(&d);
     }
 
