@@ -51,10 +51,16 @@ fn resources(ctx: &InstantiateContext) -> Result<&Path, String> {
     }
 }
 
+/// The plant of an FMU instance: without the energy ledger, which no output reads (see `Plant::set_keep_ledger`).
+fn new_plant(params: PlantParams, maps: Arc<Maps>) -> Result<Plant, String> {
+    let mut plant = Plant::new(params, maps).map_err(|e| e.to_string())?;
+    plant.set_keep_ledger(false);
+    Ok(plant)
+}
+
 impl PlantFmu {
     fn rebuild(&mut self) -> Result<(), String> {
-        self.plant =
-            Plant::new(self.params.clone(), self.maps.clone()).map_err(|e| e.to_string())?;
+        self.plant = new_plant(self.params.clone(), self.maps.clone())?;
         Ok(())
     }
 }
@@ -76,7 +82,7 @@ impl Model for PlantFmu {
         {
             apply_start(&mut params, v)?;
         }
-        let plant = Plant::new(params.clone(), maps.clone()).map_err(|e| e.to_string())?;
+        let plant = new_plant(params.clone(), maps.clone())?;
         Ok(PlantFmu {
             params,
             maps,
@@ -215,7 +221,7 @@ impl Model for PlantFmu {
     fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
         let saved: Saved =
             serde_json::from_slice(bytes).map_err(|e| format!("not a HevPlant state: {e}"))?;
-        let mut plant = Plant::new(saved.built, self.maps.clone()).map_err(|e| e.to_string())?;
+        let mut plant = new_plant(saved.built, self.maps.clone())?;
         plant.set_state(saved.state);
         self.plant = plant;
         self.params = saved.params;

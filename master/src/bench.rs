@@ -194,8 +194,10 @@ impl Floor {
         let maps =
             Maps::cached_from_dir(maps_dir).map_err(|e| Error::new(format!("bench floor: {e}")))?;
         let params = PlantParams::default();
-        let plant = Plant::new(params.clone(), maps.clone())
+        let mut plant = Plant::new(params.clone(), maps.clone())
             .map_err(|e| Error::new(format!("bench floor: {e}")))?;
+        // The same work as the FMU's plant, which keeps no energy ledger.
+        plant.set_keep_ledger(false);
         let mut config = QConfig::paper();
         config.reward.q_lhv_j_per_kg = params.fuel_lhv;
         let model: Option<Box<dyn hevsim_control::PowertrainModel + Send>> = if ecms {

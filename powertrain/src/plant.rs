@@ -12,7 +12,7 @@ use crate::em::EmCommand;
 use crate::maps::Maps;
 use crate::params::{ParamError, PlantParams};
 use crate::powertrain::{CellHints, OperatingPoint, Powertrain};
-use crate::vehicle::VehicleState;
+use crate::vehicle::{Motion, RoadLoad, VehicleState};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::sync::Arc;
@@ -262,6 +262,8 @@ pub struct Plant {
     deferred: Deferred,
     /// Where the last sub-step's map lookups landed (speed only, not state: results do not depend on them).
     hints: CellHints,
+    /// Integrate the [`EnergyLedger`] (a seventh of a sub-step's cost; nothing else depends on it).
+    keep_ledger: bool,
 }
 
 /// Engine torque, engine speed and EM torque at the communication point need a powertrain evaluation of their own;
@@ -298,6 +300,7 @@ impl Plant {
             state,
             deferred: Deferred::new(0.0, 0.0),
             hints: CellHints::default(),
+            keep_ledger: true,
         };
         plant.update_outputs(0.0, 0.0);
         Ok(plant)
@@ -363,6 +366,13 @@ impl Plant {
     }
     pub fn ledger(&self) -> &EnergyLedger {
         &self.state.ledger
+    }
+
+    /// Stop (or resume) integrating the energy ledger, which then stays as it is. The physics do not depend on it:
+    /// it is the check that the energy balance closes, for tests and diagnostics. The FMU, which has no output for
+    /// it, does not keep it.
+    pub fn set_keep_ledger(&mut self, keep: bool) {
+        self.keep_ledger = keep;
     }
     pub fn state(&self) -> PlantState {
         PlantState {
@@ -487,14 +497,40 @@ impl Plant {
         let m = pt
             .vehicle
             .advance(v0, op.wheel_force, op.friction_brake_force, &load, dt);
+        let fuel_g = op.fuel_rate_gps * dt;
+        let e_elec = op.battery_power_w * dt;
+        let soc_rate = pt.battery.soc_rate(op.battery_current);
+        if self.keep_ledger {
+            self.add_to_ledger(&op, &load, &m, v0, gear, dt);
+        }
 
-        // Energies of the sub-step under the held torques/powers; `d` is the exact distance travelled.
+        let s = &mut self.state;
+        s.gear = gear;
+        s.vehicle.speed = m.speed;
+        s.vehicle.distance += m.distance;
+        s.soc += soc_rate * dt;
+        s.fuel_mass += fuel_g;
+        (fuel_g, e_elec)
+    }
+
+    /// The exact energy of each flow over the sub-step under the held torques and powers (`m.distance` is the
+    /// distance actually travelled).
+    #[inline]
+    fn add_to_ledger(
+        &mut self,
+        op: &OperatingPoint,
+        load: &RoadLoad,
+        m: &Motion,
+        v0: f64,
+        gear: u8,
+        dt: f64,
+    ) {
+        let pt = &self.pt;
         let d = m.distance;
         let wheel_angle = d * pt.vehicle.inv_wheel_radius;
         let angle_in = wheel_angle * pt.gearbox.ratio(gear);
         let angle_em = wheel_angle * pt.em.reduction;
-        let fuel_g = op.fuel_rate_gps * dt;
-        let e_fuel = fuel_g * 1e-3 * pt.params.fuel_lhv;
+        let e_fuel = op.fuel_rate_gps * dt * 1e-3 * pt.params.fuel_lhv;
         let angle_eng = if op.engine_on {
             angle_in.max(pt.engine.idle_speed * dt)
         } else {
@@ -504,7 +540,6 @@ impl Plant {
         let w_em = op.em_torque * angle_em;
         let e_elec = op.battery_power_w * dt;
         let i = op.battery_current;
-
         let l = &mut self.state.ledger;
         l.fuel += e_fuel;
         l.engine_loss += e_fuel - w_eng;
@@ -523,13 +558,5 @@ impl Plant {
         l.grade += load.grade * d;
         l.friction_brake += op.friction_brake_force * d;
         l.kinetic += 0.5 * pt.vehicle.mass * (m.speed * m.speed - v0 * v0);
-
-        let s = &mut self.state;
-        s.gear = gear;
-        s.vehicle.speed = m.speed;
-        s.vehicle.distance += d;
-        s.soc += pt.battery.soc_rate(i) * dt;
-        s.fuel_mass += fuel_g;
-        (fuel_g, e_elec)
     }
 }
