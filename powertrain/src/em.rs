@@ -53,6 +53,15 @@ impl EmCommand {
             pos: maps.em_loss.y.locate(torque),
         }
     }
+
+    /// [`Self::new`] with a cell hint on the torque axis ([`crate::maps::Axis::locate_from`]).
+    #[inline(always)]
+    pub fn new_from(maps: &Maps, torque: f64, hint: &mut usize) -> EmCommand {
+        EmCommand {
+            torque,
+            pos: maps.em_loss.y.locate_from(torque, hint),
+        }
+    }
 }
 
 /// Torque actually produced and the electrical power it takes.

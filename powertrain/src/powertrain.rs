@@ -70,12 +70,14 @@ pub struct OperatingPoint {
     pub demand_met: bool,
 }
 
-/// Cells the last evaluation found on the speed axes of the EM loss map and on both axes of the engine fuel map.
+/// Cells the last evaluation found on both axes of the EM loss map and of the engine fuel map.
 /// The plant keeps them from one sub-step to the next, where most lookups then take two comparisons
 /// ([`crate::maps::Axis::locate_from`]); results are the same with any hints.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct CellHints {
     em_speed: usize,
+    /// Of the regenerative-braking torque (the supervisor's command is located once per step, [`EmCommand`]).
+    em_braking: usize,
     engine: [usize; 2],
 }
 
@@ -233,7 +235,10 @@ impl Powertrain {
             let request = sup.torque + brake * self.em.torque_min_rated;
             let regen =
                 sup.torque + (v / REGEN_FADE_SPEED).min(1.0) * brake * self.em.torque_min_rated;
-            let op = self.em.limit(maps, &ems, regen, bat.p_min, bat.p_max);
+            let regen = EmCommand::new_from(maps, regen, &mut hints.em_braking);
+            let op = self
+                .em
+                .limit_command(maps, &ems, regen, bat.p_min, bat.p_max);
             (
                 op,
                 self.em.wheel_force(op.torque) - self.em.wheel_force(request),
