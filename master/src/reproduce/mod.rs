@@ -184,7 +184,12 @@ pub fn run(args: &ReproduceArgs) -> Result<Results> {
         .collect::<Result<Vec<_>>>()?;
     let baseline_sys = system_with(&args.system, "paper")?;
     let mut plans = Vec::new();
-    for (ci, config) in args.configs.iter().enumerate() {
+    // Longest jobs first, so that the pool ends with short ones: a configuration without Table 2's greedy run gets
+    // the master's own greedy evaluations, about 12 % more episodes per seed.
+    let mut order: Vec<usize> = (0..args.configs.len()).collect();
+    order.sort_by_key(|&ci| args.configs[ci] == "paper");
+    for ci in order {
+        let config = &args.configs[ci];
         for ws in WARM_STARTS {
             plans.push((
                 ci,
@@ -287,7 +292,12 @@ pub fn run(args: &ReproduceArgs) -> Result<Results> {
     timings.evaluation = t_baselines;
     timings.dp = t_dp;
     let mut trained = Vec::new();
-    for (((ci, cfg), outcome), ev) in plans.iter().zip(outcomes).zip(evals) {
+    let mut plans_done: Vec<_> = plans.iter().zip(outcomes).zip(evals).collect();
+    // Back to the order of --configs and WARM_STARTS for the report.
+    plans_done.sort_by_key(|(((ci, cfg), _), _)| {
+        (*ci, WARM_STARTS.iter().position(|w| *w == cfg.warm_start))
+    });
+    for (((ci, cfg), outcome), ev) in plans_done {
         let rows = curve::read(&cfg.out.join("learning_curve.csv"))?;
         trained.push(Trained {
             config: args.configs[*ci].clone(),
