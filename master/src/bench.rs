@@ -14,7 +14,7 @@
 //! fmpy loop in libcosim's order (one-step command delay, reference held at its end-of-step value), and libcosim
 //! (libcosimpy), which must match that delayed loop to 1e-6. All figures compare step loops (`loop`) unless
 //! named `episode`. Then the cost per plant sub-step and per controller step (the floor's plant and controller
-//! replayed alone) and the wall time of `hevsim reproduce --quick`, extrapolated to the full reproduce.
+//! replayed alone) and the wall time of `hevsim reproduce --quick`, or (`--full-reproduce`) of the full default run.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -105,12 +105,26 @@ pub struct Peers {
 
 #[derive(Debug, Clone, Serialize)]
 pub struct ReproduceResult {
-    /// `hevsim reproduce --quick` as run here \[s\] and its phases (its summary.json `seconds`).
-    pub quick_wall_s: f64,
-    pub quick_training_s: f64,
-    /// Estimate of the full reproduce: the quick run with its training scaled by (5000 * 5) / (200 * 2)
-    /// iteration-seeds \[s\].
-    pub full_estimate_s: f64,
+    /// `full` (the default reproduce) or `quick` (`--quick`).
+    pub setting: String,
+    /// The run as timed here \[s\] and its training phase (its summary.json `seconds`).
+    pub wall_s: f64,
+    pub training_s: f64,
+    /// Episodes the training ran (all configurations, starts and seeds).
+    pub episodes: u64,
+    /// Target of the full run \[s\] (no extrapolation from `quick`: its DP bound and start-up weigh far more than
+    /// in the full run).
+    pub target_full_s: f64,
+}
+
+/// How `hevsim bench` times `hevsim reproduce`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReproduceTiming {
+    Off,
+    /// `--quick`.
+    Quick,
+    /// The full default run.
+    Full,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -170,6 +184,8 @@ fn machine(python: Option<&Path>) -> Machine {
 pub const TARGET_OVERHEAD_NS: f64 = 100.0;
 /// Target: 5000 iterations, 1 seed, UDDS.
 pub const TARGET_TRAIN_S: f64 = 15.0;
+/// Target: the full default `hevsim reproduce` on a 2-core machine.
+pub const TARGET_REPRODUCE_S: f64 = 120.0;
 /// Targets of issue 9: the fmpy loop's overhead per step over ours, its greedy Q-learning episode over ours, ours
 /// over the floor.
 pub const TARGET_FMPY_OVERHEAD_RATIO: f64 = 100.0;
@@ -320,8 +336,8 @@ pub struct BenchConfig {
     pub peers: bool,
     /// Measured runs per peer master (they are slower).
     pub peer_runs: usize,
-    /// Time `hevsim reproduce --quick` (this executable) and extrapolate to the full reproduce.
-    pub reproduce: bool,
+    /// Time `hevsim reproduce` (this executable).
+    pub reproduce: ReproduceTiming,
 }
 
 /// The Python that runs the peers: `$HEVSIM_PYTHON`, else `<workspace>/.venv/bin/python`, else `python3`.
@@ -482,16 +498,19 @@ fn peers_of(json: &serde_json::Value, case: &CaseResult, steps: usize) -> Peers 
     p
 }
 
-/// Time `hevsim reproduce --quick` (this executable) in a temporary folder.
-fn time_reproduce(sys: &LoadedSystem) -> Result<ReproduceResult> {
+/// Time `hevsim reproduce` (this executable; `--quick` unless `full`) in a temporary folder.
+fn time_reproduce(sys: &LoadedSystem, full: bool) -> Result<ReproduceResult> {
     let exe = std::env::current_exe()
         .map_err(|e| Error::new(format!("bench: cannot find this executable: {e}")))?;
     let dir = tempfile::tempdir()
         .map_err(|e| Error::new(format!("bench: cannot create a temporary folder: {e}")))?;
     let t = Instant::now();
-    let out = Command::new(&exe)
-        .arg("reproduce")
-        .arg("--quick")
+    let mut cmd = Command::new(&exe);
+    cmd.arg("reproduce");
+    if !full {
+        cmd.arg("--quick");
+    }
+    let out = cmd
         .arg("--out")
         .arg(dir.path())
         .arg("--plant")
@@ -503,24 +522,57 @@ fn time_reproduce(sys: &LoadedSystem) -> Result<ReproduceResult> {
     let wall = t.elapsed().as_secs_f64();
     if !out.status.success() {
         bail!(
-            "hevsim reproduce --quick failed ({}): {}",
+            "hevsim reproduce{} failed ({}): {}",
+            if full { "" } else { " --quick" },
             out.status,
             String::from_utf8_lossy(&out.stderr).trim()
         );
     }
-    let training = std::fs::read_to_string(dir.path().join("summary.json"))
+    let summary = std::fs::read_to_string(dir.path().join("summary.json"))
         .ok()
-        .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
-        .and_then(|v| {
-            v.pointer("/seconds/training")
-                .and_then(serde_json::Value::as_f64)
-        })
+        .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
+    let training = summary
+        .as_ref()
+        .and_then(|v| v.pointer("/seconds/training"))
+        .and_then(serde_json::Value::as_f64)
         .unwrap_or(wall);
+    let mut episodes = 0;
+    for f in glob_summaries(&dir.path().join("train")) {
+        let text = std::fs::read_to_string(&f).unwrap_or_default();
+        episodes += serde_json::from_str::<serde_json::Value>(&text)
+            .ok()
+            .and_then(|v| v.get("episodes").and_then(serde_json::Value::as_u64))
+            .unwrap_or(0);
+    }
     Ok(ReproduceResult {
-        quick_wall_s: wall,
-        quick_training_s: training,
-        full_estimate_s: wall - training + training * (5000.0 * 5.0) / (200.0 * 2.0),
+        setting: if full { "full" } else { "quick" }.into(),
+        wall_s: wall,
+        training_s: training,
+        episodes,
+        target_full_s: TARGET_REPRODUCE_S,
     })
+}
+
+/// `train/<config>/<start>/summary.json` under `dir`.
+fn glob_summaries(dir: &Path) -> Vec<PathBuf> {
+    let subdirs = |d: &Path| -> Vec<PathBuf> {
+        std::fs::read_dir(d)
+            .map(|r| {
+                r.flatten()
+                    .map(|e| e.path())
+                    .filter(|p| p.is_dir())
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let mut out: Vec<PathBuf> = subdirs(dir)
+        .iter()
+        .flat_map(|c| subdirs(c))
+        .map(|s| s.join("summary.json"))
+        .filter(|p| p.is_file())
+        .collect();
+    out.sort();
+    out
 }
 
 /// Run the benchmark on `sys` (which must be our HevPlant and HevController: the floor is their Rust code).
@@ -665,8 +717,8 @@ pub fn run(sys: &LoadedSystem, cfg: &BenchConfig) -> Result<BenchReport> {
     } else {
         None
     };
-    let reproduce = if cfg.reproduce {
-        match time_reproduce(sys) {
+    let reproduce = if cfg.reproduce != ReproduceTiming::Off {
+        match time_reproduce(sys, cfg.reproduce == ReproduceTiming::Full) {
             Ok(r) => Some(r),
             Err(e) => {
                 notes.push(format!("reproduce: {e}"));
@@ -766,14 +818,25 @@ pub fn table(r: &BenchReport) -> String {
         ));
     }
     if let Some(p) = &r.reproduce {
-        s.push_str(&format!(
-            "reproduce --quick: {:.1} s (training {:.1} s); full reproduce estimated at {:.0} s ({:.1} min: training \
-             scaled by 5000 x 5 / (200 x 2) iteration-seeds)\n",
-            p.quick_wall_s,
-            p.quick_training_s,
-            p.full_estimate_s,
-            p.full_estimate_s / 60.0
-        ));
+        let per_episode = |wall: f64| wall / p.episodes.max(1) as f64 * 1e3;
+        if p.setting == "full" {
+            s.push_str(&format!(
+                "reproduce (full default): {:.1} s (training and evaluation {:.1} s, {} episodes, {:.2} ms of wall \
+                 time per episode), target {:.0} s -> {}\n",
+                p.wall_s,
+                p.training_s,
+                p.episodes,
+                per_episode(p.training_s),
+                p.target_full_s,
+                pass(p.wall_s <= p.target_full_s)
+            ));
+        } else {
+            s.push_str(&format!(
+                "reproduce --quick: {:.1} s (training and evaluation {:.1} s, {} episodes); `--full-reproduce` \
+                 times the full default run against its {:.0} s target\n",
+                p.wall_s, p.training_s, p.episodes, p.target_full_s
+            ));
+        }
     }
     for n in &r.notes {
         s.push_str(&format!("note: {n}\n"));

@@ -23,9 +23,13 @@ pub struct BenchArgs {
     /// Skip the peer masters
     #[arg(long)]
     pub no_peers: bool,
-    /// Skip timing `hevsim reproduce --quick` (and its extrapolation to the full reproduce)
+    /// Skip timing `hevsim reproduce --quick`
     #[arg(long)]
     pub no_reproduce: bool,
+    /// Time the full default `hevsim reproduce` instead of `--quick` (about 2 minutes on 2 cores), against its
+    /// 2-minute target
+    #[arg(long, conflicts_with = "no_reproduce")]
+    pub full_reproduce: bool,
     /// Also write the figures as JSON
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
@@ -42,7 +46,11 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport> {
             train_iterations: args.train_iterations,
             peers: !args.no_peers,
             peer_runs: args.peer_runs,
-            reproduce: !args.no_reproduce,
+            reproduce: match (args.no_reproduce, args.full_reproduce) {
+                (true, _) => bench::ReproduceTiming::Off,
+                (false, false) => bench::ReproduceTiming::Quick,
+                (false, true) => bench::ReproduceTiming::Full,
+            },
         },
     )?;
     if let Some(p) = &args.json {
