@@ -510,6 +510,7 @@ fn check_pointers<M: Model>(
 /// Checks every (vr, value) first, against the table and then with the model's own `check_*`, and applies them only
 /// if all are valid, so a refused call changes nothing.
 #[allow(clippy::too_many_arguments)]
+#[inline]
 unsafe fn set_values<M: Model, T: Copy>(
     c: fmi2Component,
     func: &str,
@@ -568,6 +569,7 @@ unsafe fn set_values<M: Model, T: Copy>(
     })
 }
 
+#[inline]
 unsafe fn get_values<M: Model, T>(
     c: fmi2Component,
     func: &str,
@@ -585,13 +587,12 @@ unsafe fn get_values<M: Model, T>(
             return fmi2OK;
         }
         let vrs = std::slice::from_raw_parts(vr, n);
-        for &r in vrs {
+        let out = std::slice::from_raw_parts_mut(values, n);
+        // On an unknown reference the call fails; values already written are then not defined (FMI 2.0 §2.1.7).
+        for (o, &r) in out.iter_mut().zip(vrs) {
             if let Err(s) = lookup(inst, func, r, ty) {
                 return s;
             }
-        }
-        let out = std::slice::from_raw_parts_mut(values, n);
-        for (o, &r) in out.iter_mut().zip(vrs) {
             *o = read(inst, r);
         }
         fmi2OK

@@ -273,7 +273,12 @@ impl Model for ControllerFmu {
     fn set_real(&mut self, r: u32, v: f64) -> Result<(), String> {
         if let Some(f) = real_field(&mut self.p.reals, r) {
             *f = v;
-            if PRESET_REALS.contains(&r) && !self.p.explicit.contains(&r) {
+            // The observations, set at every step, are not presets: no scans for them.
+            let observation = matches!(
+                r,
+                vr::VEHICLE_SPEED | vr::TORQUE_DEMAND | vr::SOC | vr::FUEL_RATE | vr::BATTERY_POWER
+            );
+            if !observation && PRESET_REALS.contains(&r) && !self.p.explicit.contains(&r) {
                 self.p.explicit.push(r);
             }
             return Ok(());
