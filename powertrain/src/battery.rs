@@ -63,7 +63,13 @@ impl Battery {
     /// Pack voltage, resistances and power window at `soc` for a sub-step of `dt` seconds.
     #[inline(always)]
     pub fn at_soc(&self, maps: &Maps, soc: f64, dt: f64) -> BatteryAtSoc {
-        let (ocv, rd, rc) = maps.battery.eval(soc);
+        self.at_soc_from(maps, soc, dt, &mut 0)
+    }
+
+    /// [`Self::at_soc`] with a cell hint on the SOC axis ([`crate::maps::Axis::locate_from`]).
+    #[inline(always)]
+    pub fn at_soc_from(&self, maps: &Maps, soc: f64, dt: f64, hint: &mut usize) -> BatteryAtSoc {
+        let (ocv, rd, rc) = maps.battery.eval_from(soc, hint);
         let ocv = ocv * self.cells_series;
         let k = self.resistance_factor;
         let (r_dis, r_chg) = (rd * k, rc * k);

@@ -130,8 +130,18 @@ impl Axis {
     #[inline(always)]
     pub fn locate_from(&self, x: f64, hint: &mut usize) -> AxisPos {
         let (pts, i) = (&self.pts[..], *hint);
-        // A uniform axis computes its fraction differently (and cheaply): no shortcut there.
-        if !self.uniform && i + 1 < pts.len() && x >= pts[i] && x < pts[i + 1] {
+        let n = pts.len();
+        if self.uniform {
+            // The same fraction as `locate`, without the float-to-integer conversion: the cell is confirmed on `u`.
+            let u = (x - pts[0]) * self.inv_mean_step;
+            let fi = i as f64;
+            if i + 2 <= n && x < pts[n - 1] && u >= fi && u < fi + 1.0 {
+                return AxisPos {
+                    i,
+                    f: (u - fi).min(1.0),
+                };
+            }
+        } else if i + 1 < n && x >= pts[i] && x < pts[i + 1] {
             return AxisPos {
                 i,
                 f: (x - pts[i]) * self.inv_width[i],
@@ -245,7 +255,13 @@ impl BatteryTable {
     /// (OCV, R_dis, R_chg) per cell at `soc`.
     #[inline(always)]
     pub fn eval(&self, soc: f64) -> (f64, f64, f64) {
-        let p = self.soc.locate(soc);
+        self.eval_from(soc, &mut 0)
+    }
+
+    /// [`Self::eval`] with a cell hint on the SOC axis ([`Axis::locate_from`]).
+    #[inline(always)]
+    pub fn eval_from(&self, soc: f64, hint: &mut usize) -> (f64, f64, f64) {
+        let p = self.soc.locate_from(soc, hint);
         let l = |v: &[f64]| v[p.i] + (v[p.i + 1] - v[p.i]) * p.f;
         (l(&self.ocv), l(&self.r_dis), l(&self.r_chg))
     }

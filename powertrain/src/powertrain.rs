@@ -70,11 +70,13 @@ pub struct OperatingPoint {
     pub demand_met: bool,
 }
 
-/// Cells the last evaluation found on both axes of the EM loss map and of the engine fuel map.
+/// Cells the last evaluation found on the battery's SOC axis and on both axes of the EM loss map and of the engine
+/// fuel map.
 /// The plant keeps them from one sub-step to the next, where most lookups then take two comparisons
 /// ([`crate::maps::Axis::locate_from`]); results are the same with any hints.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct CellHints {
+    soc: usize,
     em_speed: usize,
     /// Of the regenerative-braking torque (the supervisor's command is located once per step, [`EmCommand`]).
     em_braking: usize,
@@ -223,7 +225,7 @@ impl Powertrain {
         let v = speed_mps.max(0.0);
         let gear = gear.clamp(1, 4);
         let w_in = self.gearbox.input_speed(v, gear);
-        let bat: BatteryAtSoc = self.battery.at_soc(maps, soc, dt);
+        let bat: BatteryAtSoc = self.battery.at_soc_from(maps, soc, dt, &mut hints.soc);
         let ems: EmAtSpeed = self
             .em
             .at_speed_from(maps, self.em.speed(v), &mut hints.em_speed);
