@@ -653,6 +653,45 @@ fn parse_battery(file: &str, text: &str) -> Result<BatteryTable, MapError> {
 mod tests {
     use super::*;
 
+    /// `locate_from` gives `locate`'s result bit for bit whatever the hint, on every map axis and on a uniform and an
+    /// irregular axis, at and around every breakpoint, outside the axis, and for NaN.
+    #[test]
+    fn locate_from_equals_locate_for_any_hint() {
+        let m = Maps::embedded();
+        let uniform = Axis::new((0..=200).map(|i| i as f64 * 0.005).collect()).unwrap();
+        let irregular = Axis::new(vec![0.0, 1.0, 1.5, 4.0, 4.1, 10.0]).unwrap();
+        assert!(uniform.uniform && !irregular.uniform);
+        let axes = [
+            &m.engine_fuel.x,
+            &m.engine_fuel.y,
+            &m.em_loss.x,
+            &m.em_loss.y,
+            &m.battery.soc,
+            &uniform,
+            &irregular,
+        ];
+        for a in axes {
+            let p = a.points();
+            let (lo, hi) = (p[0], p[p.len() - 1]);
+            let mut xs = vec![lo - 1.0, hi + 1.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+            for w in p.windows(2) {
+                for x in [w[0], w[0].next_up(), w[0].next_down(), 0.5 * (w[0] + w[1]), w[1].next_down()] {
+                    xs.push(x);
+                }
+            }
+            xs.push(hi);
+            for x in xs {
+                let want = a.locate(x);
+                for h in 0..p.len() + 2 {
+                    let mut hint = h;
+                    let got = a.locate_from(x, &mut hint);
+                    assert_eq!(got.i, want.i, "x = {x}, hint {h}");
+                    assert_eq!(got.f.to_bits(), want.f.to_bits(), "x = {x}, hint {h}");
+                }
+            }
+        }
+    }
+
     #[test]
     fn axis_locate_exact_on_any_increasing_axis() {
         let a = Axis::new(vec![0.0, 1.0, 1.5, 4.0, 4.1, 10.0]).unwrap();
