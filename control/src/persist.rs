@@ -120,13 +120,28 @@ fn write_num_list(out: &mut Vec<u8>, v: &[f64]) {
     out.push(b']');
 }
 
+/// `x` in decimal, as `{x}` formats it, without the formatting machinery (a file holds hundreds of counts).
+fn write_count(out: &mut Vec<u8>, mut x: u64) {
+    let mut digits = [0u8; 20];
+    let mut n = digits.len();
+    loop {
+        n -= 1;
+        digits[n] = b'0' + (x % 10) as u8;
+        x /= 10;
+        if x == 0 {
+            break;
+        }
+    }
+    out.extend_from_slice(&digits[n..]);
+}
+
 fn write_count_list(out: &mut Vec<u8>, v: &[u64]) {
     out.push(b'[');
-    for (i, x) in v.iter().enumerate() {
+    for (i, &x) in v.iter().enumerate() {
         if i > 0 {
             out.extend_from_slice(b", ");
         }
-        let _ = write!(out, "{x}");
+        write_count(out, x);
     }
     out.push(b']');
 }
@@ -275,7 +290,9 @@ pub fn to_json(state: &LearningState) -> Result<String, String> {
     let write_visits = c.tracks_visits() || state.q.visits().iter().any(|&n| n != 0);
     for s in 0..ns {
         let (v, t) = c.state_values(s);
-        let _ = write!(out, "    {{\"state\": {s}, \"speed_mph\": ");
+        out.extend_from_slice(b"    {\"state\": ");
+        write_count(&mut out, s as u64);
+        out.extend_from_slice(b", \"speed_mph\": ");
         write_num(&mut out, v);
         out.extend_from_slice(b", \"torque_nm\": ");
         write_num(&mut out, t);
@@ -923,6 +940,15 @@ mod tests {
         fs::write(&p, changed).unwrap();
         assert_eq!(load(&p).unwrap().seed, 8);
         let _ = fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn counts_are_written_as_display_writes_them() {
+        for x in [0, 1, 9, 10, 99, 100, 12345, u64::MAX / 7, u64::MAX] {
+            let mut out = Vec::new();
+            write_count(&mut out, x);
+            assert_eq!(String::from_utf8(out).unwrap(), x.to_string());
+        }
     }
 
     /// Without sync the file is the same and is still replaced through a temporary file, which does not remain.
