@@ -673,9 +673,21 @@ mod tests {
         for a in axes {
             let p = a.points();
             let (lo, hi) = (p[0], p[p.len() - 1]);
-            let mut xs = vec![lo - 1.0, hi + 1.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+            let mut xs = vec![
+                lo - 1.0,
+                hi + 1.0,
+                f64::NAN,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+            ];
             for w in p.windows(2) {
-                for x in [w[0], w[0].next_up(), w[0].next_down(), 0.5 * (w[0] + w[1]), w[1].next_down()] {
+                for x in [
+                    w[0],
+                    w[0].next_up(),
+                    w[0].next_down(),
+                    0.5 * (w[0] + w[1]),
+                    w[1].next_down(),
+                ] {
                     xs.push(x);
                 }
             }

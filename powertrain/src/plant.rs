@@ -458,12 +458,15 @@ impl Plant {
         }
         let sub = self.pt.params.substep;
         let n = if h > 0.0 {
-            ((h / sub - 1e-9).ceil() as usize).max(1)
+            // ceil(q) without the libm call (q > -1 is finite; the cast saturates far beyond any step).
+            let q = h / sub - 1e-9;
+            let whole = q as usize;
+            whole.saturating_add(usize::from((whole as f64) < q)).max(1)
         } else {
             0
         };
         let (mut fuel, mut energy) = (0.0, 0.0);
-        let cmd = EmCommand::new(&self.pt.maps, em_torque_cmd);
+        let cmd = EmCommand::new_from(&self.pt.maps, em_torque_cmd, &mut self.hints.em_command);
         for k in 0..n {
             let tau = k as f64 * sub;
             let dt = if k + 1 == n { h - tau } else { sub };

@@ -76,6 +76,8 @@ pub struct OperatingPoint {
 /// ([`crate::maps::Axis::locate_from`]); results are the same with any hints.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct CellHints {
+    /// Of the supervisor's command, located once per communication step.
+    pub(crate) em_command: usize,
     soc: usize,
     em_speed: usize,
     /// Of the regenerative-braking torque (the supervisor's command is located once per step, [`EmCommand`]).
