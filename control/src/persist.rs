@@ -70,7 +70,9 @@
 //!
 //! Writing is atomic: the text goes to a temporary file `.<name>.<pid>.tmp` in the same directory, which is
 //! fsynced, renamed over the target, and the directory is fsynced. A crash at any point leaves either the old file
-//! or the new one, never a mixture (a stale temporary file may remain; the next save overwrites it).
+//! or the new one, never a mixture (a stale temporary file may remain; the next save overwrites it). [`save_with`]
+//! without sync skips both fsyncs and swaps the two names instead of renaming (see `replace_unsynced`): still atomic,
+//! not durable.
 
 use std::fs;
 use std::io::Write;

@@ -48,10 +48,7 @@ pub struct EmCommand {
 impl EmCommand {
     #[inline(always)]
     pub fn new(maps: &Maps, torque: f64) -> EmCommand {
-        EmCommand {
-            torque,
-            pos: maps.em_loss.y.locate(torque),
-        }
+        EmCommand::new_from(maps, torque, &mut 0)
     }
 
     /// [`Self::new`] with a cell hint on the torque axis ([`crate::maps::Axis::locate_from`]).
