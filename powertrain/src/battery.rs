@@ -6,6 +6,7 @@
 //! charge above `soc_max`: the current allowed over a sub-step `dt` is also bounded by `(soc - soc_min) * Q / dt`
 //! (resp. `(soc_max - soc) * Q / dt`), so SOC approaches the window edge without crossing it.
 
+use crate::float;
 use crate::maps::Maps;
 use crate::params::PlantParams;
 use crate::units::S_PER_H;
@@ -75,8 +76,8 @@ impl Battery {
         let (r_dis, r_chg) = (rd * k, rc * k);
         // Current bounds; the divisions are only taken when a bound can bind.
         let (q_dis, q_chg) = (
-            (soc - self.soc_min).max(0.0) * self.capacity,
-            (self.soc_max - soc).max(0.0) * self.capacity,
+            float::max(soc - self.soc_min, 0.0) * self.capacity,
+            float::max(self.soc_max - soc, 0.0) * self.capacity,
         );
         let i_max_dt = self.current_max * dt;
         let mut i_dis = if q_dis < i_max_dt {
@@ -105,7 +106,7 @@ impl Battery {
     #[inline(always)]
     pub fn current(&self, b: &BatteryAtSoc, p: f64) -> (f64, f64) {
         let r = if p >= 0.0 { b.r_dis } else { b.r_chg };
-        let disc = (b.ocv * b.ocv - 4.0 * r * p).max(0.0);
+        let disc = float::max(b.ocv * b.ocv - 4.0 * r * p, 0.0);
         (2.0 * p / (b.ocv + disc.sqrt()), r)
     }
 

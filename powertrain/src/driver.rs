@@ -9,6 +9,7 @@
 //! removes the steady error of the road load; it is frozen while the output is saturated in the direction of the
 //! error (conditional integration), and bounded so that `ki * integral` stays within [-1, 1].
 
+use crate::float;
 use crate::params::PlantParams;
 use serde::{Deserialize, Serialize};
 
@@ -48,8 +49,8 @@ impl Pedals {
         let u = u.clamp(-1.0, 1.0);
         Pedals {
             output: u,
-            accel: u.max(0.0),
-            brake: (-u).max(0.0),
+            accel: float::max(u, 0.0),
+            brake: float::max(-u, 0.0),
         }
     }
 }
@@ -90,7 +91,10 @@ impl Driver {
         let d = self.derivative(s, error, dt);
         let mut integral = s.integral + error * dt;
         if self.ki > 0.0 {
-            integral = integral.max(-self.integral_limit).min(self.integral_limit);
+            integral = float::min(
+                float::max(integral, -self.integral_limit),
+                self.integral_limit,
+            );
         }
         let u = self.kp * error + self.ki * integral + d;
         // Conditional integration: do not wind up further while saturated in the error's direction.

@@ -7,6 +7,7 @@
 //! The reduction gear loses `1 - eta_EM_mech` of the power in the direction it flows: `T_whl = T * r_EM * eta` when
 //! motoring, `T * r_EM / eta` when generating.
 
+use crate::float;
 use crate::maps::{AxisPos, Maps};
 use crate::params::PlantParams;
 use crate::units::RAD_S_TO_RPM;
@@ -166,7 +167,7 @@ impl ElectricMachine {
         p_max: f64,
     ) -> EmOp {
         let command = cmd.torque;
-        let t = command.max(-s.peak_torque).min(s.peak_torque); // not clamp: no panic on NaN bounds
+        let t = float::min(float::max(command, -s.peak_torque), s.peak_torque); // not clamp: no panic on NaN bounds
         let py = if t == command {
             cmd.pos
         } else {

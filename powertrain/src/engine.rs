@@ -4,6 +4,7 @@
 //! positive. Below the vehicle speed at which the transmission input reaches idle, the clutch slips and a running
 //! engine turns at idle speed while passing its torque to the gearbox.
 
+use crate::float;
 use crate::maps::Maps;
 use crate::params::PlantParams;
 use crate::units::{RAD_S_TO_RPM, RPM_TO_RAD_S};
@@ -50,7 +51,7 @@ impl Engine {
             0.0
         } else {
             maps.engine_max_torque
-                .eval(speed.max(self.idle_speed) * RAD_S_TO_RPM)
+                .eval(float::max(speed, self.idle_speed) * RAD_S_TO_RPM)
         }
     }
 
@@ -71,7 +72,7 @@ impl Engine {
         hints: &mut [usize; 2],
     ) -> EngineOp {
         let clutch_slip = input_speed < self.idle_speed;
-        let speed = input_speed.max(self.idle_speed);
+        let speed = float::max(input_speed, self.idle_speed);
         if torque_demand <= 0.0 || speed > self.max_speed * (1.0 + 1e-12) {
             return EngineOp {
                 torque_max: self.max_torque(maps, speed),
@@ -91,7 +92,7 @@ impl Engine {
                 ..EngineOp::default()
             };
         }
-        let torque = torque_demand.min(torque_max);
+        let torque = float::min(torque_demand, torque_max);
         EngineOp {
             on: true,
             clutch_slip,

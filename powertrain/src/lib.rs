@@ -26,6 +26,7 @@ pub mod cycle;
 pub mod driver;
 pub mod em;
 pub mod engine;
+pub mod float;
 pub mod gearbox;
 pub mod maps;
 pub mod params;

@@ -4,6 +4,7 @@
 //! uniform up to rounding) and corrects by at most a step or two; any strictly increasing axis still gives the exact
 //! cell. Inverse cell widths are precomputed, so a lookup has no division. Outside an axis the edge value is used.
 
+use crate::float;
 use std::collections::HashMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -138,7 +139,7 @@ impl Axis {
             if i + 2 <= n && x < pts[n - 1] && u >= fi && u < fi + 1.0 {
                 return AxisPos {
                     i,
-                    f: (u - fi).min(1.0),
+                    f: float::min(u - fi, 1.0),
                 };
             }
         } else if i + 1 < n && x >= pts[i] && x < pts[i + 1] {
@@ -169,7 +170,7 @@ impl Axis {
         if self.uniform {
             return AxisPos {
                 i,
-                f: (u - i as f64).min(1.0),
+                f: float::min(u - i as f64, 1.0),
             };
         }
         while i > 0 && x < pts[i] {

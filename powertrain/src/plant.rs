@@ -9,6 +9,7 @@
 
 use crate::driver::{Driver, DriverState, Pedals};
 use crate::em::EmCommand;
+use crate::float;
 use crate::maps::Maps;
 use crate::params::{ParamError, PlantParams};
 use crate::powertrain::{CellHints, OperatingPoint, Powertrain};
@@ -470,7 +471,7 @@ impl Plant {
         for k in 0..n {
             let tau = k as f64 * sub;
             let dt = if k + 1 == n { h - tau } else { sub };
-            let r = (speed_ref + speed_ref_der * tau).max(0.0);
+            let r = float::max(speed_ref + speed_ref_der * tau, 0.0);
             let (f, e) = self.substep(r, dt, cmd);
             fuel += f;
             energy += e;

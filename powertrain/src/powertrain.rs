@@ -15,6 +15,7 @@
 use crate::battery::{Battery, BatteryAtSoc};
 use crate::em::{ElectricMachine, EmAtSpeed, EmCommand};
 use crate::engine::Engine;
+use crate::float;
 use crate::gearbox::Gearbox;
 use crate::maps::Maps;
 use crate::params::{ParamError, PlantParams, SplitMode};
@@ -224,7 +225,7 @@ impl Powertrain {
     ) -> OperatingPoint {
         let em_cmd = cmd.torque;
         let maps = &*self.maps;
-        let v = speed_mps.max(0.0);
+        let v = float::max(speed_mps, 0.0);
         let gear = gear.clamp(1, 4);
         let w_in = self.gearbox.input_speed(v, gear);
         let bat: BatteryAtSoc = self.battery.at_soc_from(maps, soc, dt, &mut hints.soc);
@@ -237,8 +238,8 @@ impl Powertrain {
         // 2. Braking on top of it; friction brakes cover what the EM cannot take.
         let (em, friction) = if brake > 0.0 {
             let request = sup.torque + brake * self.em.torque_min_rated;
-            let regen =
-                sup.torque + (v / REGEN_FADE_SPEED).min(1.0) * brake * self.em.torque_min_rated;
+            let regen = sup.torque
+                + float::min(v / REGEN_FADE_SPEED, 1.0) * brake * self.em.torque_min_rated;
             let regen = EmCommand::new_from(maps, regen, &mut hints.em_braking);
             let op = self
                 .em
@@ -288,7 +289,7 @@ impl Powertrain {
             battery_resistance: r,
             wheel_force,
             wheel_force_demand: self.gearbox.wheel_force(torque_demand, gear) + brake_request,
-            friction_brake_force: friction.max(0.0),
+            friction_brake_force: float::max(friction, 0.0),
             demand_met: t_ice_dmd >= -tol && t_ice_dmd <= eng.torque_max + tol,
         }
     }
