@@ -48,7 +48,7 @@ use crate::ecms::{fine_grid, Candidate, Ecms, PowertrainModel};
 use crate::error::ControlError;
 use crate::learning::{Episode, LearningState, NextRun, Policy, RunPlan, WarmStart};
 use crate::persist;
-use crate::qtable::Transition;
+use crate::qtable::{GreedyCache, Transition};
 use crate::rng::SplitMix64;
 
 /// Which supervisory controller runs.
@@ -360,6 +360,8 @@ pub struct Controller {
     /// One slot per action: the candidates of the ECMS model warm start at the current step.
     considered: Vec<Option<Candidate>>,
     rng: SplitMix64,
+    /// Greedy actions of `learning.q` for the run in progress (cleared when a run starts).
+    greedy: GreedyCache,
     active: Option<Active>,
     run_kind: Option<RunKind>,
     prev: Option<(u32, u32)>,
@@ -537,6 +539,7 @@ impl Controller {
             episode,
             considered,
             rng: SplitMix64::new(seed),
+            greedy: GreedyCache::default(),
             active: None,
             run_kind: None,
             prev: None,
@@ -620,6 +623,7 @@ impl Controller {
                 }
             }
         };
+        self.greedy.clear(self.learning.q.n_states());
         self.active = Some(active);
         self.run_kind = Some(kind);
         Ok(kind)
@@ -679,7 +683,9 @@ impl Controller {
             Active::Q { epsilon, .. } => {
                 let q = &self.learning.q;
                 let d = self.learning.config.default_action;
-                let a = q.epsilon_greedy(s, d, epsilon, &mut self.rng);
+                let a = q
+                    .explore(epsilon, &mut self.rng)
+                    .unwrap_or_else(|| self.greedy.greedy(q, s, d));
                 (a, self.learning.config.actions_nm[a])
             }
             Active::EcmsActions { .. } => match &self.model {

@@ -129,10 +129,7 @@ impl QTable {
     /// max_a Q(s, a).
     #[inline]
     pub fn max(&self, s: usize) -> f64 {
-        self.row(s)
-            .iter()
-            .copied()
-            .fold(f64::NEG_INFINITY, f64::max)
+        row_max(self.row(s))
     }
 
     /// Greedy action of state `s`: an action of maximal Q value; among several, the one whose index is nearest
@@ -168,11 +165,16 @@ impl QTable {
         epsilon: f64,
         rng: &mut SplitMix64,
     ) -> usize {
-        if epsilon > 0.0 && rng.next_f64() < epsilon {
-            rng.below(self.n_actions as u64) as usize
-        } else {
-            self.greedy(s, default_action)
-        }
+        self.explore(epsilon, rng)
+            .unwrap_or_else(|| self.greedy(s, default_action))
+    }
+
+    /// The random half of [`Self::epsilon_greedy`], with the same draws: `Some(action)` when this step explores,
+    /// `None` when it takes the greedy action.
+    #[inline]
+    pub fn explore(&self, epsilon: f64, rng: &mut SplitMix64) -> Option<usize> {
+        (epsilon > 0.0 && rng.next_f64() < epsilon)
+            .then(|| rng.below(self.n_actions as u64) as usize)
     }
 
     /// Q update over an episode's transitions in order j = 1..M (Table 2 lines 19-21):
@@ -183,8 +185,7 @@ impl QTable {
         let n = self.n_actions;
         for t in transitions {
             let (s, a, s1) = (t.s as usize, t.a as usize, t.s_next as usize);
-            let next = &self.values[s1 * n..(s1 + 1) * n];
-            let max_next = next.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let max_next = row_max(&self.values[s1 * n..(s1 + 1) * n]);
             let q = &mut self.values[s * n + a];
             *q += alpha * (t.r + gamma * max_next - *q);
         }
@@ -203,8 +204,7 @@ impl QTable {
         let n = self.n_actions;
         for t in transitions {
             let (s, a, s1) = (t.s as usize, t.a as usize, t.s_next as usize);
-            let next = &self.values[s1 * n..(s1 + 1) * n];
-            let max_next = next.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let max_next = row_max(&self.values[s1 * n..(s1 + 1) * n]);
             let visits = &mut self.visits[s * n + a];
             *visits = visits.saturating_add(1);
             let rate = match schedule {
@@ -229,9 +229,106 @@ impl QTable {
     }
 }
 
+/// The largest value of a row (`-inf` if empty), as `fold(-inf, f64::max)` gives it for values that are not NaN
+/// (Q values are finite: files with others are refused, and updates of finite values stay finite). Four running
+/// maxima, so that the comparisons of a row overlap; the maximum does not depend on the order.
+#[inline]
+fn row_max(row: &[f64]) -> f64 {
+    let mut m = [f64::NEG_INFINITY; 4];
+    let mut chunks = row.chunks_exact(4);
+    for c in &mut chunks {
+        for (m, &v) in m.iter_mut().zip(c) {
+            if v > *m {
+                *m = v;
+            }
+        }
+    }
+    for &v in chunks.remainder() {
+        if v > m[0] {
+            m[0] = v;
+        }
+    }
+    let (a, b) = (
+        if m[1] > m[0] { m[1] } else { m[0] },
+        if m[3] > m[2] { m[3] } else { m[2] },
+    );
+    if b > a {
+        b
+    } else {
+        a
+    }
+}
+
+/// Greedy actions of one table, each computed when its state is first visited. Q is updated only at the end of a
+/// run, so during a run a state's greedy action does not change; a run makes a thousand steps in a few states.
+#[derive(Clone, Debug, Default)]
+pub struct GreedyCache {
+    actions: Vec<u32>,
+}
+
+impl GreedyCache {
+    const UNSET: u32 = u32::MAX;
+
+    /// Forget every entry (the table changed) and size the cache for `n_states`.
+    pub fn clear(&mut self, n_states: usize) {
+        self.actions.clear();
+        self.actions.resize(n_states, Self::UNSET);
+    }
+
+    /// [`QTable::greedy`] of `q`, which must be the table this cache was cleared for and unchanged since.
+    #[inline]
+    pub fn greedy(&mut self, q: &QTable, s: usize, default_action: usize) -> usize {
+        let a = &mut self.actions[s];
+        if *a == Self::UNSET {
+            *a = q.greedy(s, default_action) as u32;
+        }
+        *a as usize
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn row_max_equals_the_sequential_maximum() {
+        let mut rng = SplitMix64::new(7);
+        for len in 0..41 {
+            for _ in 0..50 {
+                // Few distinct values, so that ties are common; infinities included.
+                let row: Vec<f64> = (0..len)
+                    .map(|_| match rng.below(8) {
+                        0 => f64::NEG_INFINITY,
+                        1 => f64::INFINITY,
+                        k => k as f64 * 0.25 - 1.0,
+                    })
+                    .collect();
+                let expected = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                assert_eq!(row_max(&row).to_bits(), expected.to_bits(), "{row:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn greedy_cache_gives_the_greedy_action_of_every_state() {
+        let mut rng = SplitMix64::new(3);
+        let mut q = QTable::new(6, 5, 0.0);
+        for s in 0..6 {
+            for a in 0..5 {
+                q.set(s, a, rng.below(3) as f64);
+            }
+        }
+        let mut cache = GreedyCache::default();
+        cache.clear(6);
+        for _ in 0..2 {
+            for s in (0..6).rev() {
+                assert_eq!(cache.greedy(&q, s, 2), q.greedy(s, 2));
+            }
+        }
+        q.set(0, 4, 10.0);
+        cache.clear(6);
+        assert_eq!(cache.greedy(&q, 0, 2), 4);
+    }
 
     #[test]
     fn update_over_three_transitions_by_hand() {
