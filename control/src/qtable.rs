@@ -3,6 +3,7 @@
 
 use crate::config::{AlphaSchedule, QConfig};
 use crate::rng::SplitMix64;
+use hevsim_powertrain::float;
 
 /// One experience step: in state `s` the action `a` was applied, reward `r` was observed, the next state is
 /// `s_next`. Indices are `u32` to keep the episode buffer compact (24 bytes per step).
@@ -238,25 +239,13 @@ fn row_max(row: &[f64]) -> f64 {
     let mut chunks = row.chunks_exact(4);
     for c in &mut chunks {
         for (m, &v) in m.iter_mut().zip(c) {
-            if v > *m {
-                *m = v;
-            }
+            *m = float::max(*m, v);
         }
     }
     for &v in chunks.remainder() {
-        if v > m[0] {
-            m[0] = v;
-        }
+        m[0] = float::max(m[0], v);
     }
-    let (a, b) = (
-        if m[1] > m[0] { m[1] } else { m[0] },
-        if m[3] > m[2] { m[3] } else { m[2] },
-    );
-    if b > a {
-        b
-    } else {
-        a
-    }
+    float::max(float::max(m[0], m[1]), float::max(m[2], m[3]))
 }
 
 /// Greedy actions of one table, each computed when its state is first visited. Q is updated only at the end of a

@@ -1,4 +1,5 @@
-//! `max` and `min` of two `f64` as one SSE instruction each, for the plant's sub-step.
+//! `max` and `min` of two `f64` as one SSE instruction each, for hot loops: the plant's sub-step, the maximum of a
+//! Q-table row.
 //!
 //! `f64::max` and `f64::min` also return the other argument when the first is NaN; on x86 that takes four more
 //! instructions than `maxsd`/`minsd` and lengthens the dependency chain, and a sub-step makes about twenty such
