@@ -6,13 +6,14 @@
 
 pub mod entry;
 mod export;
-pub mod ffi;
 pub mod logger;
 pub mod model;
 pub mod units;
 pub mod variables;
 pub mod xml;
 
+/// The FMI 2.0 C types, shared with the importer.
+pub use hevsim_fmi2_types as ffi;
 pub use logger::{Logger, LOG_CATEGORIES};
 pub use model::{InstantiateContext, Model, StepError};
 pub use variables::{

@@ -5,7 +5,7 @@
 //! drives instances of it. Nothing here links the FMUs' Rust code to simulate: see [`fmi`]. (The physics and
 //! control crates are linked for drive cycles, unit conversions and the no-FMI floor of [`mod@bench`] only.)
 //!
-//! - [`fmi`]: FMU import.
+//! - [`fmi`]: FMU import, the `hevsim-fmi2-import` crate re-exported under this name.
 //! - [`system`]: plant + controller + drive-cycle reference, connected by name, stepped at 1 s.
 //! - [`training`]: the paper's learning loop over runs, seeds in parallel, checkpoints and resume.
 //! - [`commands`]: `simulate`, `train`, `evaluate`, `optimal`, `bench` (the CLI in `main.rs` only parses flags).
@@ -14,7 +14,6 @@
 pub mod bench;
 pub mod commands;
 pub mod error;
-pub mod fmi;
 pub mod paths;
 pub mod reproduce;
 pub mod system;
@@ -23,6 +22,8 @@ pub mod training;
 pub use error::{Error, Result};
 pub use fmi::{
     Causality, ExtractLimits, FmiError, Fmu, FmuInstance, FmuState, ImportError, InstanceOptions,
-    LoadOptions, LogMessage, LogSink, ModelDescription, ScalarType, ScalarVariable, Status,
+    LoadOptions, LogMessage, LogSink, ParsedModelDescription, ScalarType, ScalarVariable, Status,
     StatusKind, Variability,
 };
+/// FMU import: the master's only way to run a model.
+pub use hevsim_fmi2_import as fmi;

@@ -20,7 +20,7 @@ use super::signals::{self, Direction, Signal, SIGNALS};
 use crate::bail;
 use crate::error::{io_error, Error, Result};
 use crate::fmi::connections::{self, ScaleSource, UnitScale, UnitSpec};
-use crate::fmi::{Causality, ModelDescription, ScalarType};
+use crate::fmi::{Causality, ParsedModelDescription, ScalarType};
 
 /// What one of our names is connected to.
 #[derive(Debug, Clone, PartialEq)]
@@ -246,7 +246,7 @@ fn causalities(s: &Signal) -> &'static [Causality] {
 }
 
 /// Resolve every signal against the plant's model description. `fmu` names the plant file in messages.
-pub fn resolve(md: &ModelDescription, mapping: &Mapping, fmu: &Path) -> Result<PlantWiring> {
+pub fn resolve(md: &ParsedModelDescription, mapping: &Mapping, fmu: &Path) -> Result<PlantWiring> {
     let mut connections = Vec::new();
     let mut notes = Vec::new();
     let plant = fmu.display();

@@ -40,8 +40,8 @@ use crate::bail;
 use crate::error::{Error, Result};
 use crate::fmi::connections::{self, UnitScale};
 use crate::fmi::{
-    Causality, FmiError, Fmu, FmuInstance, InstanceOptions, LogMessage, LogSink, ModelDescription,
-    ScalarType, Status,
+    Causality, FmiError, Fmu, FmuInstance, InstanceOptions, LogMessage, LogSink,
+    ParsedModelDescription, ScalarType, Status,
 };
 use hevsim_powertrain::maps::Maps;
 use hevsim_powertrain::params::PlantParams;
@@ -108,7 +108,7 @@ struct ControllerVars {
     qtable_sync: Option<u32>,
 }
 
-fn controller_vars(md: &ModelDescription, fmu: &Path) -> Result<ControllerVars> {
+fn controller_vars(md: &ParsedModelDescription, fmu: &Path) -> Result<ControllerVars> {
     let ctx = |e: crate::fmi::ConnectionError| {
         Error::from(e).context(format!(
             "controller FMU {} (the hevsim controller protocol)",
@@ -236,7 +236,10 @@ fn warnings_only() -> LogSink {
 
 /// Our HevPlant's parameters with `assignments` applied to its start values, through its variable table; `None`
 /// for another plant.
-fn our_plant_params(md: &ModelDescription, assignments: &[Assignment]) -> Option<PlantParams> {
+fn our_plant_params(
+    md: &ParsedModelDescription,
+    assignments: &[Assignment],
+) -> Option<PlantParams> {
     if md.model_name != "HevPlant" {
         return None;
     }

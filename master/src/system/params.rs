@@ -5,7 +5,7 @@
 use crate::bail;
 use crate::error::{Error, Result};
 use crate::fmi::connections;
-use crate::fmi::{Causality, FmiError, FmuInstance, ModelDescription, ScalarType};
+use crate::fmi::{Causality, FmiError, FmuInstance, ParsedModelDescription, ScalarType};
 
 /// A typed value.
 #[derive(Debug, Clone, PartialEq)]
@@ -25,7 +25,12 @@ pub struct Assignment {
 }
 
 /// Resolve `name = text` against `md` (a parameter, or an input that is not connected); `fmu` names the FMU file.
-pub fn resolve(md: &ModelDescription, name: &str, text: &str, fmu: &str) -> Result<Assignment> {
+pub fn resolve(
+    md: &ParsedModelDescription,
+    name: &str,
+    text: &str,
+    fmu: &str,
+) -> Result<Assignment> {
     let v = connections::find_variable(md, name, &[Causality::Parameter, Causality::Input])
         .map_err(|e| Error::from(e).context(format!("{fmu}: setting {name}={text}")))?;
     let bad = |what: &str| {

@@ -1,13 +1,13 @@
 //! Property-based fuzzing of the text and archive parsers: the drive-cycle CSV parser
 //! (`hevsim_powertrain::cycle::DriveCycle::from_csv_str`), the Q-table file parser (`hevsim_control::persist::from_json`)
-//! and the master's modelDescription.xml parser and `.fmu` extraction (`hevsim::ModelDescription::parse_bytes`,
+//! and the master's modelDescription.xml parser and `.fmu` extraction (`hevsim::ParsedModelDescription::parse_bytes`,
 //! `hevsim::fmi::archive`). Inputs: arbitrary text and bytes, and valid inputs mutated at random. Invariant: no
 //! panic; bad input is an `Err`; whatever is accepted satisfies the parser's documented guarantees.
 //!
 //! Bounded by `PROPTEST_CASES` (default 256; the archive tests use a quarter of it).
 
 use hevsim::fmi::archive::{safe_components, ExtractLimits, ExtractedFmu};
-use hevsim::ModelDescription;
+use hevsim::ParsedModelDescription;
 use hevsim_conformance::{workspace_root, Kind};
 use hevsim_control::learning::{LearningState, WarmStart};
 use hevsim_control::{persist, QConfig};
@@ -586,7 +586,7 @@ fn the_unmutated_inputs_parse() {
         qtable_oracle(text, &state).unwrap();
     }
     for k in [Kind::Plant, Kind::Controller] {
-        ModelDescription::parse(&k.description().xml()).unwrap();
+        ParsedModelDescription::parse(&k.description().xml()).unwrap();
     }
     ExtractedFmu::extract(&write_temp(&small_fmu()).1, &ExtractLimits::default()).unwrap();
 }
@@ -639,7 +639,7 @@ fn xmls() -> &'static [String; 2] {
 const XML_ALPHABET: &str = "[<>/=\"' a-zA-Z0-9.\\-:_&;#\n]{0,10}";
 
 fn check_md(bytes: &[u8]) -> Result<(), TestCaseError> {
-    if let Ok(md) = ModelDescription::parse_bytes(bytes) {
+    if let Ok(md) = ParsedModelDescription::parse_bytes(bytes) {
         let _ = md.summary();
         for v in &md.model_variables {
             prop_assert!(

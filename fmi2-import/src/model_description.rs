@@ -300,7 +300,7 @@ pub struct DefaultExperiment {
 
 /// The parsed `modelDescription.xml`.
 #[derive(Debug, Clone, PartialEq)]
-pub struct ModelDescription {
+pub struct ParsedModelDescription {
     pub fmi_version: String,
     pub model_name: String,
     pub guid: String,
@@ -406,9 +406,9 @@ fn child<'a, 'input>(node: Node<'a, 'input>, tag: &'static str) -> Option<Node<'
     children(node, tag).next()
 }
 
-impl ModelDescription {
+impl ParsedModelDescription {
     /// Parse the bytes of a modelDescription.xml (UTF-8, optional BOM).
-    pub fn parse_bytes(bytes: &[u8]) -> Result<ModelDescription> {
+    pub fn parse_bytes(bytes: &[u8]) -> Result<ParsedModelDescription> {
         let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
         if bytes.starts_with(b"\xFF\xFE") || bytes.starts_with(b"\xFE\xFF") {
             return Err(ModelDescriptionError::new(
@@ -421,7 +421,7 @@ impl ModelDescription {
     }
 
     /// Parse the text of a modelDescription.xml.
-    pub fn parse(text: &str) -> Result<ModelDescription> {
+    pub fn parse(text: &str) -> Result<ParsedModelDescription> {
         if text.contains("<!DOCTYPE") || text.contains("<!ENTITY") {
             return Err(ModelDescriptionError::new(
                 "the document contains a DOCTYPE or ENTITY declaration; DTDs and entity definitions are \
@@ -672,7 +672,7 @@ impl ModelDescription {
             }
         }
 
-        Ok(ModelDescription {
+        Ok(ParsedModelDescription {
             fmi_version,
             model_name,
             guid,
@@ -930,7 +930,7 @@ mod tests {
 
     #[test]
     fn parses() {
-        let md = ModelDescription::parse(MD).unwrap();
+        let md = ParsedModelDescription::parse(MD).unwrap();
         assert_eq!(md.co_simulation.model_identifier, "Gain");
         assert!(md.co_simulation.can_get_and_set_fmu_state);
         assert!(!md.co_simulation.can_interpolate_inputs);
@@ -957,29 +957,35 @@ mod tests {
 
     #[test]
     fn errors_name_the_place() {
-        let e =
-            ModelDescription::parse(&MD.replace(r#"name="y" valueReference="1""#, r#"name="y""#))
-                .unwrap_err();
+        let e = ParsedModelDescription::parse(
+            &MD.replace(r#"name="y" valueReference="1""#, r#"name="y""#),
+        )
+        .unwrap_err();
         assert!(
             e.message.contains("\"y\"") && e.message.contains("valueReference"),
             "{e}"
         );
-        let e = ModelDescription::parse(&MD.replace(r#"fmiVersion="2.0""#, r#"fmiVersion="1.0""#))
-            .unwrap_err();
+        let e = ParsedModelDescription::parse(
+            &MD.replace(r#"fmiVersion="2.0""#, r#"fmiVersion="1.0""#),
+        )
+        .unwrap_err();
         assert!(e.message.contains("FMI 2.0 only"), "{e}");
-        let e = ModelDescription::parse(&MD.replace(r#"modelIdentifier="Gain" "#, "")).unwrap_err();
+        let e = ParsedModelDescription::parse(&MD.replace(r#"modelIdentifier="Gain" "#, ""))
+            .unwrap_err();
         assert!(
             e.message.contains("modelIdentifier") && e.message.contains("CoSimulation"),
             "{e}"
         );
-        let e = ModelDescription::parse(&MD.replace("CoSimulation", "ModelExchange")).unwrap_err();
+        let e = ParsedModelDescription::parse(&MD.replace("CoSimulation", "ModelExchange"))
+            .unwrap_err();
         assert!(e.message.contains("Co-Simulation"), "{e}");
-        let e = ModelDescription::parse(
+        let e = ParsedModelDescription::parse(
             &MD.replace(r#"index="2" dependencies"#, r#"index="1" dependencies"#),
         )
         .unwrap_err();
         assert!(e.message.contains("not output"), "{e}");
-        let e = ModelDescription::parse(&MD.replace(r#"name="n""#, r#"name="u""#)).unwrap_err();
+        let e =
+            ParsedModelDescription::parse(&MD.replace(r#"name="n""#, r#"name="u""#)).unwrap_err();
         assert!(e.message.contains("already defined"), "{e}");
     }
 }

@@ -19,9 +19,10 @@ use std::fmt;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
-use super::library::{CallbackFunctions, Component, Fmi2Api, FmuStatePtr};
-use super::model_description::ModelDescription;
-use super::FmuInner;
+use crate::library::Fmi2Api;
+use crate::model_description::ParsedModelDescription;
+use crate::FmuInner;
+use hevsim_fmi2_types::{fmi2CallbackFunctions, fmi2Component, fmi2FMUstate};
 
 /// `fmi2Status`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -349,7 +350,7 @@ pub enum Phase {
 /// with [`FmuInstance::free_fmu_state`] or, at the latest, when the instance is dropped.
 #[derive(Debug)]
 pub struct FmuState {
-    ptr: FmuStatePtr,
+    ptr: fmi2FMUstate,
     owner: u64,
 }
 
@@ -361,12 +362,12 @@ static NEXT_ID: AtomicU64 = AtomicU64::new(1);
 /// One instance of a loaded FMU. `Send` (it may move to another thread), not `Sync` (FMI forbids concurrent
 /// calls on one instance). Dropping it terminates (if initialized) and frees it.
 pub struct FmuInstance {
-    component: Component,
+    component: fmi2Component,
     phase: Cell<Phase>,
     id: u64,
-    states: Vec<FmuStatePtr>,
+    states: Vec<fmi2FMUstate>,
     log: *mut LogEnv,
-    callbacks: *mut CallbackFunctions,
+    callbacks: *mut fmi2CallbackFunctions,
     _name: CString,
     fmu: Arc<FmuInner>,
 }
@@ -423,12 +424,12 @@ impl FmuInstance {
                 fmu: fmu.clone(),
             },
         }));
-        let callbacks = Box::into_raw(Box::new(CallbackFunctions {
+        let callbacks = Box::into_raw(Box::new(fmi2CallbackFunctions {
             logger: Some(hevsim_fmi2_logger),
-            allocate_memory: Some(calloc),
-            free_memory: Some(free),
-            step_finished: None,
-            component_environment: log as *mut c_void,
+            allocateMemory: Some(calloc),
+            freeMemory: Some(free),
+            stepFinished: None,
+            componentEnvironment: log as *mut c_void,
         }));
         // SAFETY: all pointers are valid C strings / the callback struct, alive for the instance's lifetime.
         let component = unsafe {
@@ -505,7 +506,7 @@ impl FmuInstance {
     }
 
     /// The FMU's model description.
-    pub fn description(&self) -> &ModelDescription {
+    pub fn description(&self) -> &ParsedModelDescription {
         &self.fmu.description
     }
 
@@ -973,7 +974,7 @@ impl FmuInstance {
             .get_fmu_state
             .ok_or_else(|| self.missing(F, "canGetAndSetFMUstate"))?;
         self.alive(F)?;
-        let mut ptr: FmuStatePtr = std::ptr::null_mut();
+        let mut ptr: fmi2FMUstate = std::ptr::null_mut();
         let raw = unsafe { f(self.component, &mut ptr) };
         self.check(F, raw)?;
         self.states.push(ptr);
@@ -1080,7 +1081,7 @@ impl FmuInstance {
             .de_serialize_fmu_state
             .ok_or_else(|| self.missing(F, "canSerializeFMUstate"))?;
         self.alive(F)?;
-        let mut ptr: FmuStatePtr = std::ptr::null_mut();
+        let mut ptr: fmi2FMUstate = std::ptr::null_mut();
         let raw = unsafe {
             f(
                 self.component,

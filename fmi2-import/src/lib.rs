@@ -29,8 +29,8 @@ pub use instance::{
 };
 pub use library::FmuLibrary;
 pub use model_description::{
-    Causality, CoSimulation, ModelDescription, ModelDescriptionError, ScalarType, ScalarVariable,
-    StartValue, Unit, Variability,
+    Causality, CoSimulation, ModelDescriptionError, ParsedModelDescription, ScalarType,
+    ScalarVariable, StartValue, Unit, Variability,
 };
 
 /// Why an FMU could not be loaded. Every variant names the `.fmu` file (and the entry, element, variable, library
@@ -183,7 +183,7 @@ pub struct LoadOptions {
 /// extraction folder holding it is removed.
 pub(crate) struct FmuInner {
     pub(crate) library: FmuLibrary,
-    pub(crate) description: ModelDescription,
+    pub(crate) description: ParsedModelDescription,
     pub(crate) archive: ExtractedFmu,
     pub(crate) guid: CString,
     pub(crate) resource_uri: CString,
@@ -236,11 +236,12 @@ impl Fmu {
             action: "reading the extracted modelDescription.xml".into(),
             source,
         })?;
-        let description =
-            ModelDescription::parse_bytes(&xml).map_err(|error| ImportError::ModelDescription {
+        let description = ParsedModelDescription::parse_bytes(&xml).map_err(|error| {
+            ImportError::ModelDescription {
                 fmu: path.to_path_buf(),
                 error,
-            })?;
+            }
+        })?;
         let library = FmuLibrary::load(path, &archive, &description)?;
 
         let resources = archive.root().join("resources");
@@ -288,7 +289,7 @@ impl Fmu {
     }
 
     /// The parsed modelDescription.xml.
-    pub fn description(&self) -> &ModelDescription {
+    pub fn description(&self) -> &ParsedModelDescription {
         &self.inner.description
     }
 

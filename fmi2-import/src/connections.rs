@@ -6,7 +6,9 @@
 
 use std::fmt;
 
-use super::model_description::{Causality, ModelDescription, ScalarType, ScalarVariable, Unit};
+use crate::model_description::{
+    Causality, ParsedModelDescription, ScalarType, ScalarVariable, Unit,
+};
 
 /// Why a connection cannot be made.
 #[derive(Debug, Clone, PartialEq)]
@@ -97,13 +99,13 @@ fn quoted(names: &[String], sep: &str) -> String {
         .join(sep)
 }
 
-fn fmu_name(md: &ModelDescription) -> String {
+fn fmu_name(md: &ParsedModelDescription) -> String {
     md.co_simulation.model_identifier.clone()
 }
 
 /// The variable `name` of `md`, whose causality must be one of `causalities` (any if empty).
 pub fn find_variable<'a>(
-    md: &'a ModelDescription,
+    md: &'a ParsedModelDescription,
     name: &str,
     causalities: &[Causality],
 ) -> Result<&'a ScalarVariable, ConnectionError> {
@@ -140,7 +142,7 @@ pub fn find_variable<'a>(
 
 /// [`find_variable`] plus a type check (Enumeration is accepted where Integer is asked).
 pub fn find_typed<'a>(
-    md: &'a ModelDescription,
+    md: &'a ParsedModelDescription,
     name: &str,
     causalities: &[Causality],
     ty: ScalarType,
@@ -211,7 +213,7 @@ pub struct UnitSpec<'a> {
 
 impl<'a> UnitSpec<'a> {
     /// The unit of a variable of `md`.
-    pub fn of(md: &'a ModelDescription, var: &'a ScalarVariable) -> UnitSpec<'a> {
+    pub fn of(md: &'a ParsedModelDescription, var: &'a ScalarVariable) -> UnitSpec<'a> {
         let name = var.unit.as_deref();
         UnitSpec {
             name,
@@ -331,9 +333,9 @@ pub fn scale_to(
 
 /// [`scale_to`] for a variable of ours and a variable of theirs.
 pub fn scale_between(
-    our_md: &ModelDescription,
+    our_md: &ParsedModelDescription,
     our_var: &ScalarVariable,
-    their_md: &ModelDescription,
+    their_md: &ParsedModelDescription,
     their_var: &ScalarVariable,
     user_factor: Option<f64>,
 ) -> Result<UnitScale, ConnectionError> {
@@ -346,8 +348,8 @@ pub fn scale_between(
 
 #[cfg(test)]
 mod tests {
-    use super::super::model_description::BaseUnit;
     use super::*;
+    use crate::model_description::BaseUnit;
 
     fn unit(name: &str, exps: [i32; 8], factor: f64, offset: f64) -> Unit {
         Unit {

@@ -1,7 +1,7 @@
 fn main() {
-    println!("cargo:rerun-if-changed=src/fmi/logger.c");
+    println!("cargo:rerun-if-changed=src/logger.c");
     cc::Build::new()
-        .file("src/fmi/logger.c")
+        .file("src/logger.c")
         .warnings(true)
         .extra_warnings(true)
         .compile("hevsim_fmi2_logger");

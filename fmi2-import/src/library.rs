@@ -10,115 +10,54 @@
 //! interpreter named by `HEVSIM_PYTHON` (else `python3`): `sysconfig` LIBDIR with INSTSONAME / LDLIBRARY.
 
 use std::collections::HashMap;
-use std::ffi::{c_char, c_int, c_void, CStr};
+use std::ffi::{c_char, c_void, CStr};
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, OnceLock};
 
 use libloading::os::unix::{Library, RTLD_GLOBAL, RTLD_LOCAL, RTLD_NOW};
 
-use super::archive::ExtractedFmu;
-use super::model_description::ModelDescription;
-use super::ImportError;
-
-pub type Component = *mut c_void;
-pub type FmuStatePtr = *mut c_void;
-
-/// `fmi2CallbackFunctions`.
-#[repr(C)]
-pub struct CallbackFunctions {
-    pub logger: Option<
-        unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char, ...),
-    >,
-    pub allocate_memory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
-    pub free_memory: Option<unsafe extern "C" fn(*mut c_void)>,
-    pub step_finished: Option<unsafe extern "C" fn(*mut c_void, c_int)>,
-    pub component_environment: *mut c_void,
-}
-
-pub type GetStrFn = unsafe extern "C" fn() -> *const c_char;
-pub type SetDebugLoggingFn =
-    unsafe extern "C" fn(Component, c_int, usize, *const *const c_char) -> c_int;
-pub type InstantiateFn = unsafe extern "C" fn(
-    *const c_char,
-    c_int,
-    *const c_char,
-    *const c_char,
-    *const CallbackFunctions,
-    c_int,
-    c_int,
-) -> Component;
-pub type FreeInstanceFn = unsafe extern "C" fn(Component);
-pub type SetupExperimentFn = unsafe extern "C" fn(Component, c_int, f64, f64, c_int, f64) -> c_int;
-pub type ComponentFn = unsafe extern "C" fn(Component) -> c_int;
-pub type GetRealFn = unsafe extern "C" fn(Component, *const u32, usize, *mut f64) -> c_int;
-pub type GetIntegerFn = unsafe extern "C" fn(Component, *const u32, usize, *mut c_int) -> c_int;
-pub type GetStringFn =
-    unsafe extern "C" fn(Component, *const u32, usize, *mut *const c_char) -> c_int;
-pub type SetRealFn = unsafe extern "C" fn(Component, *const u32, usize, *const f64) -> c_int;
-pub type SetIntegerFn = unsafe extern "C" fn(Component, *const u32, usize, *const c_int) -> c_int;
-pub type SetStringFn =
-    unsafe extern "C" fn(Component, *const u32, usize, *const *const c_char) -> c_int;
-pub type GetFmuStateFn = unsafe extern "C" fn(Component, *mut FmuStatePtr) -> c_int;
-pub type SetFmuStateFn = unsafe extern "C" fn(Component, FmuStatePtr) -> c_int;
-pub type SerializedSizeFn = unsafe extern "C" fn(Component, FmuStatePtr, *mut usize) -> c_int;
-pub type SerializeFn = unsafe extern "C" fn(Component, FmuStatePtr, *mut c_char, usize) -> c_int;
-pub type DeSerializeFn =
-    unsafe extern "C" fn(Component, *const c_char, usize, *mut FmuStatePtr) -> c_int;
-pub type DirectionalDerivativeFn = unsafe extern "C" fn(
-    Component,
-    *const u32,
-    usize,
-    *const u32,
-    usize,
-    *const f64,
-    *mut f64,
-) -> c_int;
-pub type SetInputDerivativesFn =
-    unsafe extern "C" fn(Component, *const u32, usize, *const c_int, *const f64) -> c_int;
-pub type GetOutputDerivativesFn =
-    unsafe extern "C" fn(Component, *const u32, usize, *const c_int, *mut f64) -> c_int;
-pub type DoStepFn = unsafe extern "C" fn(Component, f64, f64, c_int) -> c_int;
-pub type GetStatusFn = unsafe extern "C" fn(Component, c_int, *mut c_int) -> c_int;
-pub type GetRealStatusFn = unsafe extern "C" fn(Component, c_int, *mut f64) -> c_int;
-pub type GetStringStatusFn = unsafe extern "C" fn(Component, c_int, *mut *const c_char) -> c_int;
+use crate::archive::ExtractedFmu;
+use crate::model_description::ParsedModelDescription;
+use crate::ImportError;
+use hevsim_fmi2_types::*;
 
 /// Every FMI 2.0 Co-Simulation function, resolved once. `Option` fields are the capability-gated ones.
 #[derive(Clone, Copy)]
 pub struct Fmi2Api {
-    pub get_types_platform: GetStrFn,
-    pub get_version: GetStrFn,
-    pub set_debug_logging: SetDebugLoggingFn,
-    pub instantiate: InstantiateFn,
-    pub free_instance: FreeInstanceFn,
-    pub setup_experiment: SetupExperimentFn,
-    pub enter_initialization_mode: ComponentFn,
-    pub exit_initialization_mode: ComponentFn,
-    pub terminate: ComponentFn,
-    pub reset: ComponentFn,
-    pub get_real: GetRealFn,
-    pub get_integer: GetIntegerFn,
-    pub get_boolean: GetIntegerFn,
-    pub get_string: GetStringFn,
-    pub set_real: SetRealFn,
-    pub set_integer: SetIntegerFn,
-    pub set_boolean: SetIntegerFn,
-    pub set_string: SetStringFn,
-    pub get_fmu_state: Option<GetFmuStateFn>,
-    pub set_fmu_state: Option<SetFmuStateFn>,
-    pub free_fmu_state: Option<GetFmuStateFn>,
-    pub serialized_fmu_state_size: Option<SerializedSizeFn>,
-    pub serialize_fmu_state: Option<SerializeFn>,
-    pub de_serialize_fmu_state: Option<DeSerializeFn>,
-    pub get_directional_derivative: Option<DirectionalDerivativeFn>,
-    pub set_real_input_derivatives: Option<SetInputDerivativesFn>,
-    pub get_real_output_derivatives: Option<GetOutputDerivativesFn>,
-    pub do_step: DoStepFn,
-    pub cancel_step: ComponentFn,
-    pub get_status: GetStatusFn,
-    pub get_real_status: GetRealStatusFn,
-    pub get_integer_status: GetStatusFn,
-    pub get_boolean_status: GetStatusFn,
-    pub get_string_status: GetStringStatusFn,
+    pub get_types_platform: fmi2GetTypesPlatformTYPE,
+    pub get_version: fmi2GetVersionTYPE,
+    pub set_debug_logging: fmi2SetDebugLoggingTYPE,
+    pub instantiate: fmi2InstantiateTYPE,
+    pub free_instance: fmi2FreeInstanceTYPE,
+    pub setup_experiment: fmi2SetupExperimentTYPE,
+    pub enter_initialization_mode: fmi2EnterInitializationModeTYPE,
+    pub exit_initialization_mode: fmi2ExitInitializationModeTYPE,
+    pub terminate: fmi2TerminateTYPE,
+    pub reset: fmi2ResetTYPE,
+    pub get_real: fmi2GetRealTYPE,
+    pub get_integer: fmi2GetIntegerTYPE,
+    pub get_boolean: fmi2GetBooleanTYPE,
+    pub get_string: fmi2GetStringTYPE,
+    pub set_real: fmi2SetRealTYPE,
+    pub set_integer: fmi2SetIntegerTYPE,
+    pub set_boolean: fmi2SetBooleanTYPE,
+    pub set_string: fmi2SetStringTYPE,
+    pub get_fmu_state: Option<fmi2GetFMUstateTYPE>,
+    pub set_fmu_state: Option<fmi2SetFMUstateTYPE>,
+    pub free_fmu_state: Option<fmi2FreeFMUstateTYPE>,
+    pub serialized_fmu_state_size: Option<fmi2SerializedFMUstateSizeTYPE>,
+    pub serialize_fmu_state: Option<fmi2SerializeFMUstateTYPE>,
+    pub de_serialize_fmu_state: Option<fmi2DeSerializeFMUstateTYPE>,
+    pub get_directional_derivative: Option<fmi2GetDirectionalDerivativeTYPE>,
+    pub set_real_input_derivatives: Option<fmi2SetRealInputDerivativesTYPE>,
+    pub get_real_output_derivatives: Option<fmi2GetRealOutputDerivativesTYPE>,
+    pub do_step: fmi2DoStepTYPE,
+    pub cancel_step: fmi2CancelStepTYPE,
+    pub get_status: fmi2GetStatusTYPE,
+    pub get_real_status: fmi2GetRealStatusTYPE,
+    pub get_integer_status: fmi2GetIntegerStatusTYPE,
+    pub get_boolean_status: fmi2GetBooleanStatusTYPE,
+    pub get_string_status: fmi2GetStringStatusTYPE,
 }
 
 /// The platform folder and library suffix of this build.
@@ -183,7 +122,7 @@ impl FmuLibrary {
     pub(crate) fn load(
         fmu: &Path,
         archive: &ExtractedFmu,
-        md: &ModelDescription,
+        md: &ParsedModelDescription,
     ) -> Result<FmuLibrary, ImportError> {
         let id = &md.co_simulation.model_identifier;
         let rel = format!("binaries/{PLATFORM}/{id}{LIBRARY_SUFFIX}");

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 
 use tempfile::TempDir;
 
-use super::ImportError;
+use crate::ImportError;
 
 /// Limits applied while extracting.
 #[derive(Debug, Clone)]
