@@ -1,13 +1,37 @@
-//! FMI 2.0 Co-Simulation import: the master's only way to run a model.
+//! FMI 2.0 Co-Simulation import: load a third-party or our own `.fmu` and drive its instances through the C
+//! interface, with nothing of the model linked in.
+//!
+//! What it imports: FMI 2.0 (any `fmiVersion` 2.0.x) Co-Simulation FMUs with a binary for this platform
+//! (`binaries/<platform>/<modelIdentifier>.so`) built for the "default" platform types; the functions tied to a
+//! capability flag (FMU state, serialization, directional and input/output derivatives) are optional unless the
+//! flag is set.
+//!
+//! What it refuses, with an [`ImportError`] naming the `.fmu` and the entry, element, variable, library or symbol at
+//! fault: archives that are not zip files or are unsafe to unpack (entries escaping the folder, symlinks,
+//! duplicates, sizes or ratios over [`ExtractLimits`]); a missing or malformed `modelDescription.xml`, one with a
+//! DTD or entities, FMI 1.0 and 3.0, Model-Exchange-only and source-only FMUs; libraries that do not load, lack a
+//! required function, or report another FMI version or platform types.
 //!
 //! - [`archive`]: unzip a `.fmu` into a private temporary folder, refusing unsafe archives.
-//! - [`model_description`]: parse `modelDescription.xml` (roxmltree; DTDs and entities refused).
-//! - [`library`]: dlopen `binaries/<platform>/<modelIdentifier>.so` and resolve the FMI 2.0 functions once.
+//! - [`model_description`]: parse `modelDescription.xml` into a [`ParsedModelDescription`] (roxmltree; DTDs and
+//!   entities refused).
+//! - [`library`]: dlopen `binaries/<platform>/<modelIdentifier>.so` and resolve the FMI 2.0 functions once, typed
+//!   with the C function types of `hevsim-fmi2-types`, the same declarations the export layer is checked against.
 //! - [`instance`]: [`FmuInstance`], a safe wrapper around one `fmi2Component`, with a logger that forwards the
 //!   FMU's messages to a Rust sink.
 //! - [`connections`]: name resolution and unit scaling for connecting FMUs by variable name.
 //!
 //! [`Fmu`] ties the first three together: `Fmu::load(path)?.instantiate("plant")?`.
+//!
+//! The parsed description is called [`ParsedModelDescription`], not `ModelDescription`, because the export layer
+//! (`hevsim-fmi2`) has a `ModelDescription` of its own: the static variable table an FMU of ours is generated from.
+//! The two are unrelated (one is read from any FMU's XML, the other writes our XML), and a reader of code that
+//! uses both must never have to guess which is meant.
+//!
+//! The XML is read with roxmltree rather than `fmi-schema` (0.8): `fmi-schema` refuses valid FMI 2.0 files that
+//! other tools write (XML Schema instance attributes on the root, `<Annotations>` of a variable, attributes it does
+//! not know, numbers with surrounding whitespace), where a master should read what it needs and ignore the rest
+//! (`tests/description_variants.rs` holds these cases).
 
 pub mod archive;
 pub mod connections;
