@@ -30,6 +30,9 @@ fn description(edit: impl Fn(String) -> String) -> String {
     )
 }
 
+/// A named change to the small description.
+type Variant = (&'static str, Box<dyn Fn(String) -> String>);
+
 fn parses(name: &str, xml: &str) -> ParsedModelDescription {
     match ParsedModelDescription::parse(xml) {
         Ok(md) => {
@@ -51,7 +54,7 @@ fn variants_other_tools_write_are_read() {
     let with = |at: &'static str, text: &'static str| {
         move |s: String| s.replacen(at, &format!("{at}{text}"), 1)
     };
-    let cases: Vec<(&str, Box<dyn Fn(String) -> String>)> = vec![
+    let cases: Vec<Variant> = vec![
         (
             "XML Schema instance attributes on the root",
             Box::new(with(
