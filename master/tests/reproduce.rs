@@ -8,12 +8,12 @@ mod support;
 use std::path::Path;
 
 use hevsim::commands::{run_once, RunRequest};
-use hevsim::reproduce::figures::read_csv;
 use hevsim::system::{ControllerSetup, LoadedSystem, SystemSpec};
 use hevsim_control::{Ecms, QConfig};
 use hevsim_powertrain::maps::Maps;
 use hevsim_powertrain::params::PlantParams;
 use hevsim_powertrain::powertrain::Powertrain;
+use hevsim_report::read_csv;
 use support::*;
 
 /// What `--quick` means: 200 iterations, 2 seeds.

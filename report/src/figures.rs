@@ -354,9 +354,45 @@ pub fn time_series(path: &Path, title: &str, time: &[f64], panels: &[Panel]) -> 
     root.present().map_err(&e)
 }
 
+/// Mean and min-max over seeds of the finite values at each iteration; an iteration with none (every seed's
+/// greedy evaluations in the window left out for not following the trace) is not drawn.
+pub fn finite_series(name: String, x: &[f64], rows: &[Vec<f64>]) -> Series {
+    let (mut xs, mut m, mut lo, mut hi) = (vec![], vec![], vec![], vec![]);
+    for (i, &xi) in x.iter().enumerate() {
+        let v: Vec<f64> = rows
+            .iter()
+            .filter_map(|r| r.get(i).copied())
+            .filter(|v| v.is_finite())
+            .collect();
+        if v.is_empty() {
+            continue;
+        }
+        xs.push(xi);
+        m.push(v.iter().sum::<f64>() / v.len() as f64);
+        lo.push(v.iter().copied().fold(f64::INFINITY, f64::min));
+        hi.push(v.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+    }
+    Series {
+        name,
+        x: xs,
+        y: m,
+        band: Some(Band { lo, hi }),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn finite_series_leaves_out_iterations_without_a_finite_value() {
+        let rows = vec![vec![1.0, f64::NAN, 3.0], vec![3.0, f64::NAN, f64::NAN]];
+        let s = finite_series("a".into(), &[1.0, 2.0, 3.0], &rows);
+        assert_eq!(s.x, vec![1.0, 3.0]);
+        assert_eq!(s.y, vec![2.0, 3.0]);
+        let band = s.band.unwrap();
+        assert_eq!((band.lo, band.hi), (vec![1.0, 3.0], vec![3.0, 3.0]));
+    }
 
     #[test]
     fn every_figure_kind_writes_a_non_empty_svg() {

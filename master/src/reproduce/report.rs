@@ -12,29 +12,14 @@ use super::analysis::{
 use super::figures::Figure;
 use super::{Results, CYCLES, WARM_STARTS};
 use crate::error::{io_error, Result};
-use hevsim_control::persist;
 use hevsim_optimal::charge_balance::Method;
+use hevsim_report::cells::{decimal2_cell, iteration_cell, iterations_cell, mean_sd_cell};
+use hevsim_report::qtable_figures::q_table_facts;
 use hevsim_report::Table;
-
-fn pm((m, s): (f64, f64)) -> String {
-    if m.is_finite() {
-        format!("{m:.2} ± {s:.2}")
-    } else {
-        "–".into()
-    }
-}
-
-fn f2(x: f64) -> String {
-    if x.is_finite() {
-        format!("{x:.2}")
-    } else {
-        "–".into()
-    }
-}
 
 /// A mean over seeds, with how many seeds it leaves out for not following the trace.
 fn pm_valid(v: &ValidMean) -> String {
-    let m = pm(v.pair());
+    let m = mean_sd_cell(v.pair());
     if v.excluded == 0 {
         m
     } else {
@@ -44,7 +29,7 @@ fn pm_valid(v: &ValidMean) -> String {
 
 /// A mean of balanced figures over seeds, with how many seeds it leaves out (no valid balanced figure).
 fn pm_valid_balanced(v: &ValidMean) -> String {
-    let m = pm(v.pair());
+    let m = mean_sd_cell(v.pair());
     if v.excluded == 0 {
         m
     } else {
@@ -74,11 +59,11 @@ fn balanced_cell(e: &analysis::Economy) -> String {
         Some(_) if !e.balanced_trace_followed => {
             format!(
                 "{} {} — a run NOT followed",
-                f2(e.balanced_mpg),
+                decimal2_cell(e.balanced_mpg),
                 method_tag(e)
             )
         }
-        Some(_) => format!("{} {}", f2(e.balanced_mpg), method_tag(e)),
+        Some(_) => format!("{} {}", decimal2_cell(e.balanced_mpg), method_tag(e)),
     }
 }
 
@@ -89,32 +74,6 @@ fn balanced_of(runs: &[analysis::Economy]) -> String {
     methods.sort_unstable();
     methods.dedup();
     format!("{} {}", pm_valid_balanced(&v), methods.join(" "))
-}
-
-fn opt_iter(x: Option<f64>) -> String {
-    x.map_or("not reached".into(), |v| format!("{v:.0}"))
-}
-
-fn iters_list(xs: &[Option<usize>]) -> String {
-    xs.iter()
-        .map(|x| x.map_or("–".to_string(), |v| v.to_string()))
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
-/// Largest |Q| of a table file, and its greedy actions (to tell whether the policy changed).
-fn q_facts(path: &Path) -> Option<(f64, Vec<usize>)> {
-    let st = persist::load(path).ok()?;
-    let q = &st.q;
-    let mut max = 0.0f64;
-    let mut greedy = Vec::with_capacity(q.n_states());
-    for s in 0..q.n_states() {
-        for a in 0..q.n_actions() {
-            max = max.max(q.get(s, a).abs());
-        }
-        greedy.push(q.greedy(s, st.config.default_action));
-    }
-    Some((max, greedy))
 }
 
 pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<()> {
@@ -210,10 +169,10 @@ pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<
             };
             t.row(&[
                 ws.to_string(),
-                pm(s.first_raw),
-                pm(s.first_corrected),
-                pm(s.final_raw),
-                pm(s.final_corrected),
+                mean_sd_cell(s.first_raw),
+                mean_sd_cell(s.first_corrected),
+                mean_sd_cell(s.final_raw),
+                mean_sd_cell(s.final_corrected),
                 format!("{:.3} ± {:.3}", s.final_soc.0, s.final_soc.1),
                 format!("{p1} → {p2} mpg"),
                 s.updates
@@ -223,13 +182,13 @@ pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<
                     .join(", "),
                 format!(
                     "{} ({})",
-                    iters_list(&s.to_99_of_cold),
-                    iters_list(&s.to_99_of_own)
+                    iterations_cell(&s.to_99_of_cold),
+                    iterations_cell(&s.to_99_of_own)
                 ),
                 format!(
                     "{} ({})",
-                    opt_iter(s.mean_to_99_of_cold()),
-                    opt_iter(s.mean_to_99_of_own())
+                    iteration_cell(s.mean_to_99_of_cold()),
+                    iteration_cell(s.mean_to_99_of_own())
                 ),
                 if s.invalid_greedy_rows == 0 {
                     "followed".to_string()
@@ -296,8 +255,8 @@ pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<
                 label.to_string(),
                 "ECMS".into(),
                 balanced_cell(e),
-                f2(e.mpg),
-                f2(e.corrected_mpg),
+                decimal2_cell(e.mpg),
+                decimal2_cell(e.corrected_mpg),
                 format!("{:.3}", e.soc_final),
                 pap.clone(),
                 trace_cell(e).to_string(),
@@ -348,11 +307,11 @@ pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<
     );
     let mut t = Table::new(&["strategy", "UDDS", "WLTC Class 3b", "HWFET"]);
     let dp_of = |i: usize| r.dp.get(i).map_or(f64::NAN, |d| d.model.corrected_mpg);
-    let cell = |v: f64, i: usize| format!("{} ({:.1} %)", f2(v), 100.0 * v / dp_of(i));
+    let cell = |v: f64, i: usize| format!("{} ({:.1} %)", decimal2_cell(v), 100.0 * v / dp_of(i));
     // A run off the trace, or without a valid balanced figure, is shown, marked, and not set against the bound.
     let run_cell = |e: &analysis::Economy, i: usize| {
         if e.invalid() {
-            format!("{} — NOT followed", f2(e.balanced_mpg))
+            format!("{} — NOT followed", decimal2_cell(e.balanced_mpg))
         } else if e.rankable_balanced_mpg().is_finite() {
             format!("{} {}", cell(e.balanced_mpg, i), method_tag(e))
         } else {
@@ -369,7 +328,7 @@ pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<
         .map(|i| {
             r.dp.get(i).map_or("–".into(), |d| {
                 if d.replay.invalid() {
-                    format!("{} — NOT followed", f2(d.replay.corrected_mpg))
+                    format!("{} — NOT followed", decimal2_cell(d.replay.corrected_mpg))
                 } else {
                     format!("{} corrected", cell(d.replay.corrected_mpg, i))
                 }
@@ -529,8 +488,8 @@ pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<
         });
         let fin = tr.map(|t| t.dir.join("qtable_seed1.json"));
         let (qi, qf) = (
-            init.as_deref().and_then(q_facts),
-            fin.as_deref().and_then(q_facts),
+            init.as_deref().and_then(q_table_facts),
+            fin.as_deref().and_then(q_table_facts),
         );
         let (qmax, changed) = match (&qi, &qf) {
             (Some(a), Some(b)) => (
@@ -627,21 +586,21 @@ fn reading(r: &Results, sets: &RunSet) -> String {
                  reaches 99 % of its final in ≤ 1/3 of the cold start's iterations: {} ({} vs {}); economy over the \
                  first 100 iterations higher with both warm starts than cold: {} (cold {}, heuristic {}, ECMS {}).",
                 yes(target(0, 0.0)),
-                f2(best.first().copied().unwrap_or(f64::NAN)),
-                f2(base(0)),
+                decimal2_cell(best.first().copied().unwrap_or(f64::NAN)),
+                decimal2_cell(base(0)),
                 yes(target(1, 0.03)),
-                f2(best.get(1).copied().unwrap_or(f64::NAN)),
-                f2(base(1)),
+                decimal2_cell(best.get(1).copied().unwrap_or(f64::NAN)),
+                decimal2_cell(base(1)),
                 yes(target(2, 0.03)),
-                f2(best.get(2).copied().unwrap_or(f64::NAN)),
-                f2(base(2)),
+                decimal2_cell(best.get(2).copied().unwrap_or(f64::NAN)),
+                decimal2_cell(base(2)),
                 yes(third),
-                opt_iter(e.mean_to_99_of_own()),
-                opt_iter(c.mean_to_99_of_own()),
+                iteration_cell(e.mean_to_99_of_own()),
+                iteration_cell(c.mean_to_99_of_own()),
                 yes(h.early_corrected.0 > c.early_corrected.0 && e.early_corrected.0 > c.early_corrected.0),
-                f2(c.early_corrected.0),
-                f2(h.early_corrected.0),
-                f2(e.early_corrected.0),
+                decimal2_cell(c.early_corrected.0),
+                decimal2_cell(h.early_corrected.0),
+                decimal2_cell(e.early_corrected.0),
             );
         }
     }
@@ -660,7 +619,7 @@ fn reading(r: &Results, sets: &RunSet) -> String {
                 baseline_label(&b.name),
                 if ok { "met" } else { "**not met**" },
                 100.0 * v / dp,
-                f2(dp)
+                decimal2_cell(dp)
             ));
         }
     }
