@@ -6,7 +6,7 @@
 //!
 //! FMUs that embed Python (pythonfmu) link `libpython`; Python extension modules loaded later by that interpreter
 //! need libpython's symbols to be global, which a plain `dlopen(RTLD_LOCAL)` of the FMU does not give. So before
-//! loading such an FMU the master dlopens the matching libpython with `RTLD_NOW | RTLD_GLOBAL`, found through the
+//! loading such an FMU the importer dlopens the matching libpython with `RTLD_NOW | RTLD_GLOBAL`, found through the
 //! interpreter named by `HEVSIM_PYTHON` (else `python3`): `sysconfig` LIBDIR with INSTSONAME / LDLIBRARY.
 
 use std::collections::HashMap;

@@ -1,4 +1,4 @@
-/* The FMI 2.0 logger callback of the hevsim master.
+/* The FMI 2.0 logger callback of hevsim's FMU import.
  *
  * fmi2CallbackLogger is a C variadic function, which stable Rust cannot define. This formats the message with
  * vsnprintf and hands the text to the Rust sink whose address is the first field of the component environment.

@@ -1,4 +1,4 @@
-/* A minimal FMI 2.0 Co-Simulation FMU for the master's tests: y = k * (u + du * h).
+/* A minimal FMI 2.0 Co-Simulation FMU for the import tests: y = k * (u + du * h).
  * Plain C with libc only: the FMI 2.0 types it needs are declared here.
  *
  * Variables: Real u (vr 0, input, m/s), y (vr 1, output, km/h), k (vr 2, parameter, start 2);
