@@ -1,0 +1,129 @@
+//! Bit-exact figures of every strategy through the controller on the quasi-static model: one UDDS episode each
+//! (fuel and final SOC) and a short Q-learning training (hash of the Q table and R_tot). They pin the results so
+//! that a change of the controller's structure that changes any number, however little, fails here. The figures
+//! are this build's own, not the paper's.
+
+use hevsim_control::{Controller, LearningMode, PecmsParams, Settings, Strategy, WarmStart};
+use hevsim_optimal::{qss, CycleSteps};
+use hevsim_powertrain::{DriveCycle, Maps, PlantParams, Powertrain};
+
+fn setup() -> (Powertrain, CycleSteps) {
+    let pt = Powertrain::new(PlantParams::default(), Maps::embedded_arc());
+    let steps = CycleSteps::new(&pt, &DriveCycle::builtin("udds").unwrap());
+    (pt, steps)
+}
+
+fn settings(pt: &Powertrain, strategy: Strategy) -> Settings {
+    let mut s = Settings {
+        strategy,
+        model: Some(Box::new(pt.clone())),
+        pecms: PecmsParams::default(),
+        ..Settings::default()
+    };
+    s.config.reward.q_lhv_j_per_kg = pt.params.fuel_lhv;
+    s
+}
+
+/// FNV-1a over the bits of every Q value.
+fn hash(values: &[f64]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for v in values {
+        for b in v.to_bits().to_le_bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    h
+}
+
+fn episode(strategy: Strategy) -> (u64, u64) {
+    let (pt, steps) = setup();
+    let mut c = Controller::new(settings(&pt, strategy)).unwrap();
+    let run = qss::run_controller(&pt, &steps, 0.6, &mut c).unwrap();
+    eprintln!(
+        "{strategy}: fuel {} g ({:#x}), soc {} ({:#x})",
+        run.fuel_g,
+        run.fuel_g.to_bits(),
+        run.soc_final,
+        run.soc_final.to_bits()
+    );
+    (run.fuel_g.to_bits(), run.soc_final.to_bits())
+}
+
+fn training(warm_start: WarmStart, runs: usize) -> (u64, u64) {
+    let (pt, steps) = setup();
+    let steps = steps.truncated(300);
+    let mut s = settings(&pt, Strategy::QLearning);
+    s.warm_start = warm_start;
+    s.learning = LearningMode::Train;
+    s.seed = 7;
+    let mut c = Controller::new(s).unwrap();
+    for _ in 0..runs {
+        qss::run_controller(&pt, &steps, 0.6, &mut c).unwrap();
+    }
+    let st = c.learning_state();
+    let h = hash(st.q.values());
+    eprintln!(
+        "{warm_start:?}: q hash {h:#x}, r_tot {} ({:#x}), updates {}",
+        st.r_tot,
+        st.r_tot.to_bits(),
+        st.updates
+    );
+    (h, st.r_tot.to_bits())
+}
+
+#[test]
+fn ecms_episode_is_pinned() {
+    assert_eq!(
+        episode(Strategy::Ecms),
+        (0x40640ab2d5de0a3a, 0x3fddb24535957991)
+    );
+}
+
+#[test]
+fn aecms_episode_is_pinned() {
+    assert_eq!(
+        episode(Strategy::Aecms),
+        (0x40762613f2ae2c55, 0x3fe31e4ba976d545)
+    );
+}
+
+#[test]
+fn pecms_episode_is_pinned() {
+    assert_eq!(
+        episode(Strategy::Pecms),
+        (0x4076211ef143bc03, 0x3fe317b567a36287)
+    );
+}
+
+#[test]
+fn qlearning_first_training_run_is_pinned() {
+    assert_eq!(
+        episode(Strategy::QLearning),
+        (0x405c50326189159e, 0x3fe35dfa2939efb3)
+    );
+}
+
+#[test]
+fn cold_training_is_pinned() {
+    assert_eq!(
+        training(WarmStart::Cold, 8),
+        (0x1025526c3c722f0f, 0x4072be2acdd89c66)
+    );
+}
+
+#[test]
+fn heuristic_training_is_pinned() {
+    assert_eq!(
+        training(WarmStart::Heuristic, 8),
+        (0x617cbc012f3c350a, 0x4072be3426d05a3d)
+    );
+}
+
+#[test]
+fn ecms_training_is_pinned() {
+    assert_eq!(
+        training(WarmStart::Ecms, 8),
+        (0x6bd46a6a98470ed4, 0x4072bd7699226a2a)
+    );
+}
