@@ -15,97 +15,22 @@
 //! The reward is [`crate::reward::RewardParams::reward_at`] of those means and of the vehicle speed of the
 //! observation that closes the transition (the speed at the end of the step; it only matters with a distance
 //! credit). The state is [`StateSpace::state_of`] of the observation's speed, torque demand and SOC (SOC only with
-//! SOC bins). In the ECMS-driven run of an ECMS warm start with [`EcmsWarm::ModelAllActions`], each step also
-//! records, for every action ECMS's rules consider ([`Ecms::considered`]), the target `r_model / (1 - gamma)`,
-//! `r_model` the reward of the model's fuel rate and battery power for that action at the observation's speed
-//! (the model has no next speed).
-//!
-//! # Learning modes and files
-//!
-//! - `learning = Train`: the Table 2 protocol of [`crate::learning`]. With a `qtable_path`, `begin_episode` reads
-//!   the file (if it exists; else the warm start's initial state), so one run per process is enough, and
-//!   `finish_episode` writes it atomically. Without a path the learning state lives in the `Controller` only
-//!   (several episodes on one instance).
-//! - `learning = Off`: greedy on the loaded table; the file is never written. A missing file means the warm start's
-//!   initial table (all zeros = all equal for cold and ecms, so the default action everywhere; the heuristic table
-//!   for heuristic). Only the table's state/action layout has to match the settings; the policy uses the table's own
-//!   default action, the reward uses the settings' constants.
-//! - `strategy = Ecms`: ECMS on the fine grid every step; no learning, no file (`learning` and `qtable_path` are
-//!   ignored). Rewards and returns are still computed, so strategies can be compared on the same outputs.
-//! - `strategy = Aecms`: adaptive ECMS ([`crate::aecms`]) on the same fine grid, its equivalence factor
-//!   `s(t) = clamp(s0 + kp (soc_target - soc) + ki * integral, s_min, s_max)` from [`Settings::aecms`]; otherwise as
-//!   `Ecms` (no learning, no file; rewards with the fixed constants of the configuration, so that returns stay
-//!   comparable between strategies).
-//! - `strategy = Pecms`: predictive adaptive ECMS ([`crate::pecms`]): adaptive ECMS with the same law
-//!   ([`Settings::aecms`]) at a one-step prediction of speed and demand from the last two observations
-//!   ([`Settings::pecms`]); otherwise as `Aecms`.
+//! SOC bins). The shell computes both for every strategy, so returns are comparable between strategies; what
+//! chooses the action, and what is learned and saved, is the [`Strategy`]'s (see [`crate::strategy`] and its
+//! modules for each strategy's runs, files and settings).
 
 use std::fmt;
 use std::path::PathBuf;
 use std::str::FromStr;
 
-use crate::aecms::{AdaptiveEcms, AecmsParams};
-use crate::config::EcmsWarm;
+use crate::aecms::AecmsParams;
 use crate::config::{QConfig, StateSpace};
-use crate::ecms::{fine_grid, Candidate, Ecms, PowertrainModel};
+use crate::ecms::{fine_grid, PowertrainModel};
 use crate::error::ControlError;
-use crate::learning::{Episode, LearningState, NextRun, Policy, RunPlan, WarmStart};
-use crate::pecms::{PecmsParams, PredictiveEcms};
-use crate::persist;
-use crate::qtable::{GreedyCache, Transition};
-use crate::rng::SplitMix64;
-
-/// Which supervisory controller runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Strategy {
-    /// Warm-start Q-learning (paper Table 2).
-    QLearning,
-    /// The ECMS baseline on the fine grid.
-    Ecms,
-    /// Adaptive ECMS (SOC feedback on the equivalence factor) on the fine grid.
-    Aecms,
-    /// Predictive adaptive ECMS: adaptive ECMS at the predicted speed and demand of the coming step.
-    Pecms,
-}
-
-impl Strategy {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Strategy::QLearning => "qlearning",
-            Strategy::Ecms => "ecms",
-            Strategy::Aecms => "aecms",
-            Strategy::Pecms => "pecms",
-        }
-    }
-
-    /// Whether the strategy needs a powertrain model ([`Settings::model`]) in every run.
-    pub fn needs_model(self) -> bool {
-        matches!(self, Strategy::Ecms | Strategy::Aecms | Strategy::Pecms)
-    }
-}
-
-impl fmt::Display for Strategy {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-impl FromStr for Strategy {
-    type Err = ControlError;
-    fn from_str(s: &str) -> Result<Self, ControlError> {
-        match s {
-            "qlearning" => Ok(Strategy::QLearning),
-            "ecms" => Ok(Strategy::Ecms),
-            "aecms" => Ok(Strategy::Aecms),
-            "pecms" => Ok(Strategy::Pecms),
-            _ => Err(ControlError::setting(
-                "strategy",
-                s,
-                "expected \"qlearning\", \"ecms\", \"aecms\" or \"pecms\"",
-            )),
-        }
-    }
-}
+use crate::learning::{Episode, LearningState, NextRun, WarmStart};
+use crate::pecms::PecmsParams;
+use crate::qtable::Transition;
+use crate::strategy::{Constructor, Strategy, StrategyInputs, StrategyKind};
 
 /// Whether runs learn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -149,7 +74,7 @@ impl FromStr for LearningMode {
 /// Everything a controller is built from. `Settings::default()` is Q-learning, cold start, training, the paper's
 /// configuration, seed 0, no file, no model.
 pub struct Settings {
-    pub strategy: Strategy,
+    pub strategy: StrategyKind,
     pub warm_start: WarmStart,
     pub learning: LearningMode,
     /// Bins, actions, alpha, gamma, epsilon, reward constants / equivalence factors, heuristic rule.
@@ -159,7 +84,7 @@ pub struct Settings {
     /// The Q-table file; `None`: learning state kept in memory only.
     pub qtable_path: Option<PathBuf>,
     /// Save the file durably (fsync of the file and its folder at every save); `false`: atomically only, for a
-    /// caller that makes its own checkpoints durable ([`persist::save_with`]).
+    /// caller that makes its own checkpoints durable ([`crate::persist::save_with`]).
     pub qtable_sync: bool,
     /// Step of the ECMS baseline's fine grid \[N.m\] (over the action span, anchored at 0 N.m).
     pub ecms_grid_step_nm: f64,
@@ -180,7 +105,7 @@ pub struct Settings {
 impl Default for Settings {
     fn default() -> Self {
         Settings {
-            strategy: Strategy::QLearning,
+            strategy: StrategyKind::QLearning,
             warm_start: WarmStart::Cold,
             learning: LearningMode::Train,
             config: QConfig::paper(),
@@ -361,43 +286,27 @@ pub struct EpisodeSummary {
     pub saved: bool,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Active {
-    /// Epsilon-greedy on Q (0 = greedy); `plan` is set for Table 2 runs.
-    Q { epsilon: f64, plan: Option<RunPlan> },
-    /// ECMS on the action set, as a Table 2 run.
-    EcmsActions { plan: RunPlan },
-    /// ECMS strategy on the fine grid.
-    EcmsFine,
-    /// Adaptive ECMS on the fine grid.
-    Aecms,
-    /// Predictive adaptive ECMS on the fine grid.
-    Pecms,
-}
-
-/// The supervisory controller. Single-threaded per instance; `Send` so an FMU instance can move between threads.
+/// The supervisory controller: the shell around one [`Strategy`]. Single-threaded per instance; `Send` so an FMU
+/// instance can move between threads.
+///
+/// The strategy is a `Box<dyn Strategy + Send>`: one indirect call per step for `act` and one for `record`, next
+/// to the strategy's own work (at the least a Q-table lookup), and it lets a strategy built outside this crate
+/// run in the same shell ([`Controller::with_strategy`]).
 pub struct Controller {
-    strategy: Strategy,
+    kind: Option<StrategyKind>,
     warm_start: WarmStart,
     learning_mode: LearningMode,
     config: QConfig,
     seed: u64,
     qtable_path: Option<PathBuf>,
-    qtable_sync: bool,
-    model: Option<Box<dyn PowertrainModel + Send>>,
+    aecms: AecmsParams,
+    pecms: PecmsParams,
     space: StateSpace,
-    learning: LearningState,
-    ecms_actions: Ecms,
-    ecms_fine: Ecms,
-    aecms: AdaptiveEcms,
-    pecms: PredictiveEcms,
-    episode: Episode,
-    /// One slot per action: the candidates of the ECMS model warm start at the current step.
-    considered: Vec<Option<Candidate>>,
-    rng: SplitMix64,
-    /// Greedy actions of `learning.q` for the run in progress (cleared when a run starts).
-    greedy: GreedyCache,
-    active: Option<Active>,
+    strategy: Box<dyn Strategy + Send>,
+    /// The protocol state reported by a strategy that does not learn: a fresh one, so the status outputs (R_tot 0,
+    /// iteration 0, the next run) are those of a protocol that has not started.
+    idle: Option<LearningState>,
+    in_episode: bool,
     run_kind: Option<RunKind>,
     prev: Option<(u32, u32)>,
     last_reward: f64,
@@ -410,24 +319,13 @@ pub struct Controller {
 impl fmt::Debug for Controller {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("Controller")
-            .field("strategy", &self.strategy)
+            .field("strategy", &self.kind)
             .field("warm_start", &self.warm_start)
             .field("learning", &self.learning_mode)
             .field("qtable_path", &self.qtable_path)
             .field("status", &self.status())
             .finish()
     }
-}
-
-/// Index of the grid torque nearest `t` (the fine-grid strategies record no transitions; the index is informative).
-fn nearest_index(torques: &[f64], t: f64) -> usize {
-    let mut best = 0;
-    for (i, &x) in torques.iter().enumerate() {
-        if (x - t).abs() < (torques[best] - t).abs() {
-            best = i;
-        }
-    }
-    best
 }
 
 fn check_obs(o: &Observation) -> Result<(), ControlError> {
@@ -446,139 +344,149 @@ fn check_obs(o: &Observation) -> Result<(), ControlError> {
     Ok(())
 }
 
-impl Controller {
-    /// Validate the settings and build the controller. Does not touch the file (that happens in `begin_episode`).
-    pub fn new(settings: Settings) -> Result<Controller, ControlError> {
-        let Settings {
-            strategy,
+/// Checks the settings every strategy shares and splits them into the strategy's name and its inputs.
+fn validate(settings: Settings) -> Result<(StrategyKind, StrategyInputs), ControlError> {
+    let Settings {
+        strategy,
+        warm_start,
+        learning,
+        config,
+        seed,
+        qtable_path,
+        qtable_sync,
+        ecms_grid_step_nm,
+        ecms_electric_candidate,
+        episode_capacity,
+        model,
+        aecms,
+        pecms,
+    } = settings;
+    config.validate()?;
+    aecms.validate()?;
+    pecms.validate()?;
+    if config.n_states() > u32::MAX as usize || config.n_actions() > u32::MAX as usize {
+        return Err(ControlError::setting(
+            "config",
+            &config.name,
+            "too many states or actions",
+        ));
+    }
+    if !(ecms_grid_step_nm.is_finite() && ecms_grid_step_nm > 0.0) {
+        return Err(ControlError::setting(
+            "ecms_grid_step",
+            ecms_grid_step_nm,
+            "must be a finite number > 0",
+        ));
+    }
+    let lo = config.actions_nm[0];
+    let hi = config.actions_nm[config.n_actions() - 1];
+    if (hi - lo) / ecms_grid_step_nm > 1e6 {
+        return Err(ControlError::setting(
+            "ecms_grid_step",
+            ecms_grid_step_nm,
+            "gives more than a million ECMS candidates",
+        ));
+    }
+    let grid = fine_grid(lo, hi, ecms_grid_step_nm);
+    if grid.is_empty() {
+        return Err(ControlError::setting(
+            "ecms_grid_step",
+            ecms_grid_step_nm,
+            format!("gives no candidate between {lo} and {hi} N.m"),
+        ));
+    }
+    if episode_capacity > 100_000_000 {
+        return Err(ControlError::setting(
+            "episode_capacity",
+            episode_capacity,
+            "is unreasonably large",
+        ));
+    }
+    if let Some(p) = &qtable_path {
+        if p.as_os_str().is_empty() {
+            return Err(ControlError::setting(
+                "qtable_path",
+                "",
+                "use None for no file",
+            ));
+        }
+    }
+    if model.is_none() && strategy.needs_model() {
+        return Err(ControlError::setting(
+            "strategy",
+            strategy.as_str(),
+            "needs a powertrain model (Settings::model) for ECMS",
+        ));
+    }
+    Ok((
+        strategy,
+        StrategyInputs {
             warm_start,
             learning,
             config,
             seed,
             qtable_path,
             qtable_sync,
-            ecms_grid_step_nm,
+            grid,
             ecms_electric_candidate,
             episode_capacity,
             model,
             aecms,
             pecms,
-        } = settings;
-        config.validate()?;
-        aecms.validate()?;
-        pecms.validate()?;
-        if config.n_states() > u32::MAX as usize || config.n_actions() > u32::MAX as usize {
-            return Err(ControlError::setting(
-                "config",
-                &config.name,
-                "too many states or actions",
-            ));
-        }
-        if !(ecms_grid_step_nm.is_finite() && ecms_grid_step_nm > 0.0) {
-            return Err(ControlError::setting(
-                "ecms_grid_step",
-                ecms_grid_step_nm,
-                "must be a finite number > 0",
-            ));
-        }
-        let lo = config.actions_nm[0];
-        let hi = config.actions_nm[config.n_actions() - 1];
-        if (hi - lo) / ecms_grid_step_nm > 1e6 {
-            return Err(ControlError::setting(
-                "ecms_grid_step",
-                ecms_grid_step_nm,
-                "gives more than a million ECMS candidates",
-            ));
-        }
-        let grid = fine_grid(lo, hi, ecms_grid_step_nm);
-        if grid.is_empty() {
-            return Err(ControlError::setting(
-                "ecms_grid_step",
-                ecms_grid_step_nm,
-                format!("gives no candidate between {lo} and {hi} N.m"),
-            ));
-        }
-        if episode_capacity > 100_000_000 {
-            return Err(ControlError::setting(
-                "episode_capacity",
-                episode_capacity,
-                "is unreasonably large",
-            ));
-        }
-        if let Some(p) = &qtable_path {
-            if p.as_os_str().is_empty() {
-                return Err(ControlError::setting(
-                    "qtable_path",
-                    "",
-                    "use None for no file",
-                ));
-            }
-        }
-        if model.is_none() {
-            if strategy.needs_model() {
-                return Err(ControlError::setting(
-                    "strategy",
-                    strategy.as_str(),
-                    "needs a powertrain model (Settings::model) for ECMS",
-                ));
-            }
-            if strategy == Strategy::QLearning
-                && learning == LearningMode::Train
-                && warm_start == WarmStart::Ecms
-            {
-                return Err(ControlError::setting(
-                    "warm_start",
-                    "ecms",
-                    "needs a powertrain model (Settings::model) for the ECMS-driven first iteration",
-                ));
-            }
-        }
-        let space = StateSpace::new(&config);
-        let learning_state = LearningState::new(config.clone(), warm_start, seed);
-        let mut episode = Episode::with_capacity(episode_capacity);
-        let model_targets = strategy == Strategy::QLearning
-            && learning == LearningMode::Train
-            && warm_start == WarmStart::Ecms
-            && config.ecms_warm == EcmsWarm::ModelAllActions;
-        if model_targets {
-            if config.gamma >= 1.0 {
-                return Err(ControlError::setting(
-                    "gamma",
-                    config.gamma,
-                    "the ECMS warm start with ecms_warm = model_all_actions needs gamma < 1 (its targets are r / (1 - gamma))",
-                ));
-            }
-            episode.reserve_model_targets(config.n_states(), config.n_actions());
-        }
-        let considered = if model_targets {
-            vec![None; config.n_actions()]
-        } else {
-            Vec::new()
-        };
+        },
+    ))
+}
+
+impl Controller {
+    /// Validate the settings and build the controller around the registered strategy they name. Does not touch
+    /// the file (that happens in `begin_episode`).
+    pub fn new(settings: Settings) -> Result<Controller, ControlError> {
+        let (kind, inputs) = validate(settings)?;
+        Self::assemble(Some(kind), inputs, kind.entry().build)
+    }
+
+    /// Build the controller around a strategy that is not in the registry (`settings.strategy` is ignored; the
+    /// other settings are validated as by [`Controller::new`] and handed to `build`).
+    pub fn with_strategy(
+        settings: Settings,
+        build: Constructor,
+    ) -> Result<Controller, ControlError> {
+        let (_, inputs) = validate(settings)?;
+        Self::assemble(None, inputs, build)
+    }
+
+    fn assemble(
+        kind: Option<StrategyKind>,
+        inputs: StrategyInputs,
+        build: Constructor,
+    ) -> Result<Controller, ControlError> {
+        let space = StateSpace::new(&inputs.config);
+        let (warm_start, learning_mode, config, seed) = (
+            inputs.warm_start,
+            inputs.learning,
+            inputs.config.clone(),
+            inputs.seed,
+        );
+        let qtable_path = inputs.qtable_path.clone();
+        let (aecms, pecms) = (inputs.aecms.clone(), inputs.pecms.clone());
+        let strategy = build(inputs)?;
+        let idle = strategy
+            .learning_state()
+            .is_none()
+            .then(|| LearningState::new(config.clone(), warm_start, seed));
         Ok(Controller {
-            strategy,
+            kind,
             warm_start,
-            learning_mode: learning,
-            ecms_actions: Ecms::new(config.actions_nm.clone(), config.reward.clone()),
-            pecms: PredictiveEcms::new(grid.clone(), config.reward.clone(), aecms.clone(), pecms),
-            aecms: AdaptiveEcms::new(grid.clone(), config.reward.clone(), aecms),
-            ecms_fine: {
-                let mut e = Ecms::new(grid, config.reward.clone());
-                e.set_electric_candidate(ecms_electric_candidate);
-                e
-            },
+            learning_mode,
             config,
             seed,
             qtable_path,
-            qtable_sync,
-            model,
+            aecms,
+            pecms,
             space,
-            learning: learning_state,
-            episode,
-            considered,
-            rng: SplitMix64::new(seed),
-            greedy: GreedyCache::default(),
-            active: None,
+            strategy,
+            idle,
+            in_episode: false,
             run_kind: None,
             prev: None,
             last_reward: 0.0,
@@ -589,103 +497,29 @@ impl Controller {
         })
     }
 
-    /// Start a run: (Q-learning) read the Q-table file if there is one, decide the run kind from the protocol
-    /// state, seed the run's generator. An unfinished previous run is discarded, its experience unused.
+    /// Start a run: the strategy decides its kind ((Q-learning) from the file and the protocol state). An
+    /// unfinished previous run is discarded, its experience unused.
     pub fn begin_episode(&mut self) -> Result<RunKind, ControlError> {
         self.abort_episode();
-        let (active, kind) = match self.strategy {
-            Strategy::Ecms => {
-                if let Some(m) = &self.model {
-                    self.ecms_fine.reset(&**m);
-                }
-                (Active::EcmsFine, RunKind::Ecms)
-            }
-            Strategy::Aecms => {
-                if let Some(m) = &self.model {
-                    self.aecms.reset(&**m);
-                }
-                (Active::Aecms, RunKind::Aecms)
-            }
-            Strategy::Pecms => {
-                if let Some(m) = &self.model {
-                    self.pecms.reset(&**m);
-                }
-                (Active::Pecms, RunKind::Pecms)
-            }
-            Strategy::QLearning => {
-                let train = self.learning_mode == LearningMode::Train;
-                if let Some(p) = &self.qtable_path {
-                    if train {
-                        persist::check_writable(p)?;
-                    }
-                    self.learning = match persist::load_compatible(
-                        p,
-                        &self.config,
-                        self.warm_start,
-                        self.seed,
-                        train,
-                    )? {
-                        Some(st) => st,
-                        None => LearningState::new(self.config.clone(), self.warm_start, self.seed),
-                    };
-                }
-                if train {
-                    let plan = self.learning.plan();
-                    self.rng = plan.rng(self.seed);
-                    let kind = match plan.kind {
-                        NextRun::Exploration => RunKind::Exploration,
-                        NextRun::Greedy => RunKind::Greedy,
-                    };
-                    match plan.policy {
-                        Policy::EpsilonGreedy { epsilon } => (
-                            Active::Q {
-                                epsilon,
-                                plan: Some(plan),
-                            },
-                            kind,
-                        ),
-                        Policy::Ecms => {
-                            let m = self.model.as_ref().ok_or_else(|| {
-                                ControlError::setting(
-                                    "warm_start",
-                                    "ecms",
-                                    "needs a powertrain model",
-                                )
-                            })?;
-                            self.ecms_actions.reset(&**m);
-                            (Active::EcmsActions { plan }, RunKind::EcmsWarmStart)
-                        }
-                    }
-                } else {
-                    (
-                        Active::Q {
-                            epsilon: 0.0,
-                            plan: None,
-                        },
-                        RunKind::Evaluation,
-                    )
-                }
-            }
-        };
-        self.greedy.clear(self.learning.q.n_states());
-        self.active = Some(active);
+        let kind = self.strategy.begin_episode()?;
+        self.in_episode = true;
         self.run_kind = Some(kind);
         Ok(kind)
     }
 
     /// Discard the run in progress (if any) without evaluating it or writing anything.
     pub fn abort_episode(&mut self) {
-        self.active = None;
+        self.strategy.abort_episode();
+        self.in_episode = false;
         self.run_kind = None;
         self.prev = None;
-        self.episode.clear();
         self.last_reward = 0.0;
         self.episode_return = 0.0;
         self.steps = 0;
     }
 
     #[inline]
-    fn close_transition(&mut self, obs: &Observation, s_now: u32, record: bool) {
+    fn close_transition(&mut self, obs: &Observation, s_now: u32) {
         if let Some((s, a)) = self.prev {
             let r =
                 self.config
@@ -693,14 +527,12 @@ impl Controller {
                     .reward_at(obs.fuel_rate, obs.battery_power, obs.vehicle_speed);
             self.last_reward = r;
             self.episode_return += r;
-            if record {
-                self.episode.push(Transition {
-                    s,
-                    a,
-                    r,
-                    s_next: s_now,
-                });
-            }
+            self.strategy.record(Transition {
+                s,
+                a,
+                r,
+                s_next: s_now,
+            });
         }
     }
 
@@ -709,122 +541,37 @@ impl Controller {
     /// Allocation-free for Q-learning while the episode stays within `episode_capacity`.
     #[inline]
     pub fn step(&mut self, obs: &Observation) -> Result<f64, ControlError> {
-        let Some(active) = self.active else {
+        if !self.in_episode {
             return Err(ControlError::Usage(
                 "step() called outside an episode: call begin_episode() first".to_string(),
             ));
-        };
+        }
         check_obs(obs)?;
         let s = self
             .space
-            .state_of(obs.vehicle_speed, obs.torque_demand, obs.soc);
-        let record = !matches!(
-            active,
-            Active::EcmsFine | Active::Aecms | Active::Pecms | Active::Q { plan: None, .. }
-        );
-        self.close_transition(obs, s as u32, record);
-        let (a, torque) = match active {
-            Active::Q { epsilon, .. } => {
-                let q = &self.learning.q;
-                let d = self.learning.config.default_action;
-                let a = q
-                    .explore(epsilon, &mut self.rng)
-                    .unwrap_or_else(|| self.greedy.greedy(q, s, d));
-                (a, self.learning.config.actions_nm[a])
-            }
-            Active::EcmsActions { .. } => match &self.model {
-                Some(m) => {
-                    let a = self.ecms_actions.choose(
-                        &**m,
-                        obs.vehicle_speed,
-                        obs.torque_demand,
-                        obs.soc,
-                    );
-                    if !self.considered.is_empty() {
-                        // ECMS model warm start: every considered action's model reward, as a discounted forever.
-                        self.ecms_actions.considered(
-                            &**m,
-                            obs.vehicle_speed,
-                            obs.torque_demand,
-                            obs.soc,
-                            &mut self.considered,
-                        );
-                        let r = &self.config.reward;
-                        let gamma = self.config.gamma;
-                        for (b, c) in self.considered.iter().enumerate() {
-                            if let Some(c) = c {
-                                let rm = r.reward_at(
-                                    c.fuel_rate_gps,
-                                    c.battery_power_w,
-                                    obs.vehicle_speed,
-                                );
-                                self.episode.add_model_target(s, b, rm / (1.0 - gamma));
-                            }
-                        }
-                    }
-                    (a, self.ecms_actions.torques()[a])
-                }
-                None => (
-                    self.config.default_action,
-                    self.config.actions_nm[self.config.default_action],
-                ),
-            },
-            Active::EcmsFine => match &self.model {
-                Some(m) => {
-                    let t = self.ecms_fine.choose_torque(
-                        &**m,
-                        obs.vehicle_speed,
-                        obs.torque_demand,
-                        obs.soc,
-                    );
-                    (nearest_index(self.ecms_fine.torques(), t), t)
-                }
-                None => (0, 0.0),
-            },
-            Active::Aecms => match &self.model {
-                Some(m) => {
-                    let t = self.aecms.choose_torque(
-                        &**m,
-                        obs.vehicle_speed,
-                        obs.torque_demand,
-                        obs.soc,
-                    );
-                    (nearest_index(self.aecms.torques(), t), t)
-                }
-                None => (0, 0.0),
-            },
-            Active::Pecms => match &self.model {
-                Some(m) => {
-                    let t = self.pecms.choose_torque(
-                        &**m,
-                        obs.vehicle_speed,
-                        obs.torque_demand,
-                        obs.soc,
-                    );
-                    (nearest_index(self.pecms.torques(), t), t)
-                }
-                None => (0, 0.0),
-            },
-        };
-        self.prev = Some((s as u32, a as u32));
+            .state_of(obs.vehicle_speed, obs.torque_demand, obs.soc) as u32;
+        self.close_transition(obs, s);
+        let action = self.strategy.act(obs, s);
+        self.prev = Some((s, action.index));
         self.steps += 1;
-        self.em_torque_cmd = torque;
-        Ok(torque)
+        self.em_torque_cmd = action.torque_nm;
+        Ok(action.torque_nm)
     }
 
-    /// End of the run: close the last transition with the final observation, run the experience evaluation and Q
-    /// update (training), save the file atomically (training with a path). If saving fails, the in-memory learning
-    /// state is rolled back to what the file still holds and the error is returned.
+    /// End of the run: close the last transition with the final observation, then let the strategy learn from
+    /// the run ((Q-learning, training) the experience evaluation and Q update, and the file written atomically
+    /// with a path). If saving fails, the strategy rolls its state back to what the file still holds and the error
+    /// is returned.
     pub fn finish_episode(
         &mut self,
         final_obs: &Observation,
     ) -> Result<EpisodeSummary, ControlError> {
-        let Some(active) = self.active else {
+        if !self.in_episode {
             return Err(ControlError::Usage(
                 "finish_episode() called outside an episode: call begin_episode() first"
                     .to_string(),
             ));
-        };
+        }
         check_obs(final_obs)?;
         let kind = self.run_kind.unwrap_or(RunKind::Evaluation);
         let s = self.space.state_of(
@@ -832,64 +579,43 @@ impl Controller {
             final_obs.torque_demand,
             final_obs.soc,
         );
-        let plan = match active {
-            Active::Q { plan, .. } => plan,
-            Active::EcmsActions { plan } => Some(plan),
-            Active::EcmsFine | Active::Aecms | Active::Pecms => None,
-        };
-        self.close_transition(final_obs, s as u32, plan.is_some());
-        self.active = None;
+        self.close_transition(final_obs, s as u32);
+        let run_iteration = self.strategy.run_iteration();
+        self.in_episode = false;
         self.run_kind = None;
         self.prev = None;
-        let mut summary = EpisodeSummary {
-            run: kind,
-            run_iteration: plan.map_or(0, |p| p.iteration),
-            steps: self.steps,
-            transitions: self.episode.len() as u64,
-            episode_return: self.episode_return,
-            accepted: false,
-            iteration_completed: false,
-            r_tot: self.learning.r_tot,
-            iteration: self.learning.iteration,
-            updates: self.learning.updates,
-            next_run: self.learning.next_run,
-            saved: false,
-        };
-        let Some(plan) = plan else {
-            return Ok(summary);
-        };
-        let backup = self.qtable_path.as_ref().map(|_| self.learning.clone());
-        let ev = self.learning.finish_run(&plan, &self.episode)?;
-        if let Some(p) = &self.qtable_path {
-            if let Err(e) = persist::save_with(p, &self.learning, self.qtable_sync) {
-                if let Some(b) = backup {
-                    self.learning = b;
-                }
+        let outcome = match self.strategy.finish_episode() {
+            Ok(o) => o,
+            Err(e) => {
                 self.last_update_accepted = false;
                 return Err(e);
             }
-            summary.saved = true;
+        };
+        if outcome.evaluated {
+            self.last_update_accepted = outcome.accepted;
         }
-        self.last_update_accepted = ev.accepted;
-        summary.accepted = ev.accepted;
-        summary.iteration_completed = ev.iteration_completed;
-        summary.r_tot = self.learning.r_tot;
-        summary.iteration = self.learning.iteration;
-        summary.updates = self.learning.updates;
-        summary.next_run = self.learning.next_run;
-        Ok(summary)
+        let learning = self.learning_state();
+        Ok(EpisodeSummary {
+            run: kind,
+            run_iteration,
+            steps: self.steps,
+            transitions: self.strategy.transitions().len() as u64,
+            episode_return: self.episode_return,
+            accepted: outcome.accepted,
+            iteration_completed: outcome.iteration_completed,
+            r_tot: learning.r_tot,
+            iteration: learning.iteration,
+            updates: learning.updates,
+            next_run: learning.next_run,
+            saved: outcome.saved,
+        })
     }
 
     /// All observable outputs.
     pub fn status(&self) -> Status {
         Status {
             run: self.run_kind,
-            run_iteration: match self.active {
-                Some(Active::Q { plan: Some(p), .. }) | Some(Active::EcmsActions { plan: p }) => {
-                    p.iteration
-                }
-                _ => 0,
-            },
+            run_iteration: self.strategy.run_iteration(),
             iteration: self.iteration(),
             updates: self.updates(),
             r_tot: self.r_tot(),
@@ -913,9 +639,9 @@ impl Controller {
         self.episode_return
     }
 
-    /// The experience-evaluation criterion R_tot (0 for the ECMS strategy).
+    /// The experience-evaluation criterion R_tot (0 for the strategies that do not learn).
     pub fn r_tot(&self) -> f64 {
-        self.learning.r_tot
+        self.learning_state().r_tot
     }
 
     /// Whether the last finished run was an exploration accepted for a Q update.
@@ -925,22 +651,22 @@ impl Controller {
 
     /// Completed Table 2 iterations.
     pub fn iteration(&self) -> u64 {
-        self.learning.iteration
+        self.learning_state().iteration
     }
 
     /// Accepted experiences.
     pub fn updates(&self) -> u64 {
-        self.learning.updates
+        self.learning_state().updates
     }
 
     /// The protocol's next run.
     pub fn next_run(&self) -> NextRun {
-        self.learning.next_run
+        self.learning_state().next_run
     }
 
     /// `episode_return > r_tot`: live view of whether this exploration run would be accepted if it ended now.
     pub fn improving(&self) -> bool {
-        self.episode_return > self.learning.r_tot
+        self.episode_return > self.r_tot()
     }
 
     /// The run in progress.
@@ -956,47 +682,49 @@ impl Controller {
     /// Adaptive and predictive ECMS: the equivalence factor s(t) of the last step (`s0` before the first); `None`
     /// for the other strategies.
     pub fn equivalence_factor(&self) -> Option<f64> {
-        match self.strategy {
-            Strategy::Aecms => Some(self.aecms.factor()),
-            Strategy::Pecms => Some(self.pecms.factor()),
-            _ => None,
-        }
+        self.strategy.equivalence_factor()
     }
 
     /// Predictive adaptive ECMS: the prediction of the last step (`None` before the first and for the other
     /// strategies).
     pub fn prediction(&self) -> Option<crate::pecms::Prediction> {
-        (self.strategy == Strategy::Pecms)
-            .then(|| self.pecms.last_prediction())
-            .flatten()
+        self.strategy.prediction()
     }
 
-    /// The predictive-ECMS constants.
+    /// The predictive-ECMS constants of the settings.
     pub fn pecms_params(&self) -> &PecmsParams {
-        self.pecms.params()
+        &self.pecms
     }
 
-    /// The adaptive-ECMS constants.
+    /// The adaptive-ECMS constants of the settings.
     pub fn aecms_params(&self) -> &AecmsParams {
-        self.aecms.params()
+        &self.aecms
     }
 
-    /// The learning state (Q table, R_tot, counters) as of the last `begin_episode` / `finish_episode`.
+    /// The learning state (Q table, R_tot, counters) as of the last `begin_episode` / `finish_episode`; for a
+    /// strategy that does not learn, a fresh protocol's.
     pub fn learning_state(&self) -> &LearningState {
-        &self.learning
+        match (self.strategy.learning_state(), &self.idle) {
+            (Some(l), _) => l,
+            (None, Some(l)) => l,
+            (None, None) => {
+                unreachable!("a controller without a learning strategy holds a fresh state")
+            }
+        }
     }
 
     /// The transitions recorded in the run so far.
     pub fn transitions(&self) -> &[Transition] {
-        self.episode.transitions()
+        self.strategy.transitions()
     }
 
     pub fn config(&self) -> &QConfig {
         &self.config
     }
 
-    pub fn strategy(&self) -> Strategy {
-        self.strategy
+    /// The registered strategy running (`None` for one given to [`Controller::with_strategy`]).
+    pub fn strategy(&self) -> Option<StrategyKind> {
+        self.kind
     }
 
     pub fn warm_start(&self) -> WarmStart {

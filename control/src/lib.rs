@@ -10,7 +10,8 @@
 //! - [`aecms`]: adaptive ECMS (equivalence factor with SOC feedback) over the same chooser.
 //! - [`pecms`]: predictive adaptive ECMS: adaptive ECMS at a causal one-step prediction of speed and demand.
 //! - [`learning`]: the Table 2 protocol as a state machine over runs.
-//! - [`controller`]: the runtime object ([`Controller`]) with its step semantics.
+//! - [`controller`]: the runtime object ([`Controller`]), the shell around one strategy, with its step semantics.
+//! - [`strategy`]: the [`Strategy`] trait, one module per strategy, and the registry of their names.
 //! - [`persist`]: the Q-table file format, atomic writes, checked loads.
 //! - [`rng`]: the deterministic random generator.
 
@@ -26,11 +27,12 @@ pub mod plant_model;
 pub mod qtable;
 pub mod reward;
 pub mod rng;
+pub mod strategy;
 
 pub use aecms::{AdaptiveEcms, AecmsParams};
 pub use config::{AlphaSchedule, EcmsWarm, ExperienceFilter, QConfig, StateSpace, MPH_TO_MPS};
 pub use controller::{
-    Controller, EpisodeSummary, LearningMode, Observation, RunKind, Settings, Status, Strategy,
+    Controller, EpisodeSummary, LearningMode, Observation, RunKind, Settings, Status,
 };
 pub use ecms::{Candidate, Ecms, PowertrainModel};
 pub use error::ControlError;
@@ -39,3 +41,7 @@ pub use pecms::{DemandPredictor, PecmsParams, Prediction, PredictiveEcms};
 pub use qtable::{QTable, Transition};
 pub use reward::RewardParams;
 pub use rng::SplitMix64;
+pub use strategy::{
+    Action, Constructor, RunOutcome, Strategy, StrategyEntry, StrategyInputs, StrategyKind,
+    REGISTRY,
+};

@@ -6,7 +6,7 @@
 //! which the always-running engine drives to 0.635); from 0.5 and 0.7 it removes at least 60 % of the error (SOC
 //! feedback: below the target the factor rises and the engine charges, above it the factor falls).
 
-use hevsim_control::{AecmsParams, Controller, Observation, Settings, Strategy};
+use hevsim_control::{AecmsParams, Controller, Observation, Settings, StrategyKind};
 use hevsim_powertrain::{DriveCycle, Maps, PlantParams, Powertrain};
 
 /// Runs a controller over the cycle from `soc0`; returns the final SOC.
@@ -56,7 +56,7 @@ fn run(pt: &Powertrain, cycle: &DriveCycle, steps: usize, soc0: f64, ctrl: &mut 
     soc
 }
 
-fn controller(pt: &Powertrain, strategy: Strategy) -> Controller {
+fn controller(pt: &Powertrain, strategy: StrategyKind) -> Controller {
     Controller::new(Settings {
         strategy,
         model: Some(Box::new(pt.clone())),
@@ -70,8 +70,8 @@ fn adaptive_ecms_sustains_charge_on_the_quasi_static_model() {
     let pt = Powertrain::new(PlantParams::default(), Maps::embedded_arc());
     let cycle = DriveCycle::builtin("udds").unwrap();
     let n = 505;
-    let mut a = controller(&pt, Strategy::Aecms);
-    let mut e = controller(&pt, Strategy::Ecms);
+    let mut a = controller(&pt, StrategyKind::Aecms);
+    let mut e = controller(&pt, StrategyKind::Ecms);
     let target = AecmsParams::default().soc_target;
     let soc_a = run(&pt, &cycle, n, 0.6, &mut a);
     let soc_e = run(&pt, &cycle, n, 0.6, &mut e);
@@ -97,18 +97,21 @@ fn adaptive_ecms_sustains_charge_on_the_quasi_static_model() {
 #[test]
 fn aecms_strategy_settings() {
     let pt = Powertrain::new(PlantParams::default(), Maps::embedded_arc());
-    assert_eq!("aecms".parse::<Strategy>().unwrap(), Strategy::Aecms);
-    assert!("AECMS".parse::<Strategy>().is_err());
-    assert!(Strategy::Aecms.needs_model());
+    assert_eq!(
+        "aecms".parse::<StrategyKind>().unwrap(),
+        StrategyKind::Aecms
+    );
+    assert!("AECMS".parse::<StrategyKind>().is_err());
+    assert!(StrategyKind::Aecms.needs_model());
     let e = Controller::new(Settings {
-        strategy: Strategy::Aecms,
+        strategy: StrategyKind::Aecms,
         ..Settings::default()
     })
     .unwrap_err()
     .to_string();
     assert!(e.contains("model"), "{e}");
     let e = Controller::new(Settings {
-        strategy: Strategy::Aecms,
+        strategy: StrategyKind::Aecms,
         model: Some(Box::new(pt.clone())),
         aecms: AecmsParams {
             s_min: 4.0,
@@ -119,7 +122,7 @@ fn aecms_strategy_settings() {
     .unwrap_err()
     .to_string();
     assert!(e.contains("aecms_s0"), "{e}");
-    let mut c = controller(&pt, Strategy::Aecms);
+    let mut c = controller(&pt, StrategyKind::Aecms);
     assert_eq!(c.begin_episode().unwrap().as_str(), "aecms");
     assert_eq!(c.begin_episode().unwrap().code(), 5);
     assert_eq!(c.equivalence_factor(), Some(AecmsParams::default().s0));

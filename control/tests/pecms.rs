@@ -2,7 +2,7 @@
 //! relation to adaptive ECMS, and its settings.
 
 use hevsim_control::{
-    AecmsParams, Controller, Observation, PecmsParams, RunKind, Settings, Strategy,
+    AecmsParams, Controller, Observation, PecmsParams, RunKind, Settings, StrategyKind,
 };
 use hevsim_powertrain::{DriveCycle, Maps, PlantParams, Powertrain};
 
@@ -10,7 +10,7 @@ fn powertrain() -> Powertrain {
     Powertrain::new(PlantParams::default(), Maps::embedded_arc())
 }
 
-fn controller(pt: &Powertrain, strategy: Strategy, pecms: PecmsParams) -> Controller {
+fn controller(pt: &Powertrain, strategy: StrategyKind, pecms: PecmsParams) -> Controller {
     Controller::new(Settings {
         strategy,
         model: Some(Box::new(pt.clone())),
@@ -55,7 +55,7 @@ fn run(c: &mut Controller, obs: &[Observation]) -> Vec<f64> {
 fn the_choice_at_t_does_not_depend_on_later_inputs() {
     let pt = powertrain();
     let obs = observations(300);
-    let mut c = controller(&pt, Strategy::Pecms, PecmsParams::default());
+    let mut c = controller(&pt, StrategyKind::Pecms, PecmsParams::default());
     let base = run(&mut c, &obs);
     for k in [0, 1, 57, 150, 298] {
         // everything after step k replaced: a hard acceleration at full demand, another SOC
@@ -81,8 +81,8 @@ fn the_choice_at_t_does_not_depend_on_later_inputs() {
 fn same_inputs_same_outputs() {
     let pt = powertrain();
     let obs = observations(400);
-    let mut a = controller(&pt, Strategy::Pecms, PecmsParams::default());
-    let mut b = controller(&pt, Strategy::Pecms, PecmsParams::default());
+    let mut a = controller(&pt, StrategyKind::Pecms, PecmsParams::default());
+    let mut b = controller(&pt, StrategyKind::Pecms, PecmsParams::default());
     let first = run(&mut a, &obs);
     assert_eq!(
         run(&mut a, &obs),
@@ -103,11 +103,11 @@ fn zero_horizons_are_adaptive_ecms_and_the_prediction_changes_choices() {
         demand_horizon_s: 0.0,
         ..PecmsParams::default()
     };
-    let mut p0 = controller(&pt, Strategy::Pecms, zero);
-    let mut a = controller(&pt, Strategy::Aecms, PecmsParams::default());
+    let mut p0 = controller(&pt, StrategyKind::Pecms, zero);
+    let mut a = controller(&pt, StrategyKind::Aecms, PecmsParams::default());
     let aecms = run(&mut a, &obs);
     assert_eq!(run(&mut p0, &obs), aecms);
-    let mut p = controller(&pt, Strategy::Pecms, PecmsParams::default());
+    let mut p = controller(&pt, StrategyKind::Pecms, PecmsParams::default());
     let pecms = run(&mut p, &obs);
     let differ = pecms.iter().zip(&aecms).filter(|(x, y)| x != y).count();
     assert!(differ > 10, "{differ} of {} steps differ", obs.len());
@@ -124,19 +124,22 @@ fn zero_horizons_are_adaptive_ecms_and_the_prediction_changes_choices() {
 #[test]
 fn pecms_strategy_settings() {
     let pt = powertrain();
-    assert_eq!("pecms".parse::<Strategy>().unwrap(), Strategy::Pecms);
-    assert!(Strategy::Pecms.needs_model());
-    let e = "PECMS".parse::<Strategy>().unwrap_err().to_string();
+    assert_eq!(
+        "pecms".parse::<StrategyKind>().unwrap(),
+        StrategyKind::Pecms
+    );
+    assert!(StrategyKind::Pecms.needs_model());
+    let e = "PECMS".parse::<StrategyKind>().unwrap_err().to_string();
     assert!(e.contains("pecms"), "{e}");
     let e = Controller::new(Settings {
-        strategy: Strategy::Pecms,
+        strategy: StrategyKind::Pecms,
         ..Settings::default()
     })
     .unwrap_err()
     .to_string();
     assert!(e.contains("model"), "{e}");
     let e = Controller::new(Settings {
-        strategy: Strategy::Pecms,
+        strategy: StrategyKind::Pecms,
         model: Some(Box::new(pt.clone())),
         pecms: PecmsParams {
             speed_horizon_s: -1.0,
@@ -147,7 +150,7 @@ fn pecms_strategy_settings() {
     .unwrap_err()
     .to_string();
     assert!(e.contains("pecms_speed_horizon") && e.contains("-1"), "{e}");
-    let mut c = controller(&pt, Strategy::Pecms, PecmsParams::default());
+    let mut c = controller(&pt, StrategyKind::Pecms, PecmsParams::default());
     let kind = c.begin_episode().unwrap();
     assert_eq!(
         (kind, kind.as_str(), kind.code()),

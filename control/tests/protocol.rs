@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicU32, Ordering};
 
 use hevsim_control::{
     Candidate, ControlError, Controller, LearningMode, LearningState, NextRun, Observation,
-    PowertrainModel, QConfig, QTable, RunKind, Settings, Strategy, Transition, WarmStart,
+    PowertrainModel, QConfig, QTable, RunKind, Settings, StrategyKind, Transition, WarmStart,
     MPH_TO_MPS,
 };
 
@@ -514,7 +514,7 @@ fn unwritable_path_fails_at_begin_and_a_failed_save_rolls_back() {
 
 #[test]
 fn invalid_settings_and_inputs_name_the_culprit() {
-    let e = "qlearn".parse::<Strategy>().unwrap_err().to_string();
+    let e = "qlearn".parse::<StrategyKind>().unwrap_err().to_string();
     assert!(e.contains("strategy") && e.contains("qlearn"), "{e}");
     let e = "warm".parse::<WarmStart>().unwrap_err().to_string();
     assert!(e.contains("warm_start") && e.contains("warm"), "{e}");
@@ -531,7 +531,7 @@ fn invalid_settings_and_inputs_name_the_culprit() {
         .to_string()
         .contains("s_chg"));
     let s = Settings {
-        strategy: Strategy::Ecms,
+        strategy: StrategyKind::Ecms,
         ..Settings::default()
     };
     assert!(Controller::new(s)
@@ -580,7 +580,7 @@ fn ecms_strategy_runs_on_the_fine_grid_without_learning() {
     let d = scratch("ecms");
     let path = d.join("q.json");
     let s = Settings {
-        strategy: Strategy::Ecms,
+        strategy: StrategyKind::Ecms,
         model: Some(Box::new(MockModel)),
         qtable_path: Some(path.clone()),
         ..Settings::default()

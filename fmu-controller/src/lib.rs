@@ -15,7 +15,7 @@
 
 use hevsim_control::{
     AecmsParams, AlphaSchedule, Controller, EpisodeSummary, LearningMode, Observation, PecmsParams,
-    QConfig, Settings, Strategy, WarmStart,
+    QConfig, Settings, StrategyKind, WarmStart,
 };
 use hevsim_fmi2::{
     export_fmu, Causality, InstantiateContext, Logger, Model, ModelDescription, Start, StepError,
@@ -153,7 +153,7 @@ impl ControllerFmu {
     fn settings(&self) -> Result<Settings, String> {
         let p = &self.p;
         let x = &p.reals;
-        let strategy: Strategy = p.strategy.parse().map_err(|e| format!("{e}"))?;
+        let strategy: StrategyKind = p.strategy.parse().map_err(|e| format!("{e}"))?;
         let warm_start: WarmStart = p.warm_start.parse().map_err(|e| format!("{e}"))?;
         let learning: LearningMode = p.learning.parse().map_err(|e| format!("{e}"))?;
         let mut config = QConfig::named(&p.learning_config).map_err(|e| format!("{e}"))?;
@@ -548,7 +548,7 @@ mod tests {
         )
         .unwrap();
         let st = m.settings().unwrap();
-        assert_eq!(st.strategy, Strategy::Pecms);
+        assert_eq!(st.strategy, StrategyKind::Pecms);
         assert!(st.model.is_some(), "pecms gets the powertrain model");
         assert_eq!(
             st.pecms,

@@ -21,7 +21,7 @@ use std::process::Command;
 use std::time::Instant;
 
 use hevsim_control::{
-    Controller, LearningMode, Observation, QConfig, Settings, Strategy, WarmStart,
+    Controller, LearningMode, Observation, QConfig, Settings, StrategyKind, WarmStart,
 };
 use hevsim_powertrain::{Maps, Plant, PlantParams, Powertrain};
 use serde::Serialize;
@@ -226,9 +226,9 @@ impl Floor {
         };
         let controller = Controller::new(Settings {
             strategy: if ecms {
-                Strategy::Ecms
+                StrategyKind::Ecms
             } else {
-                Strategy::QLearning
+                StrategyKind::QLearning
             },
             warm_start: WarmStart::Cold,
             learning: LearningMode::Off,

@@ -4,7 +4,7 @@
 //! `cargo run --release -p hevsim-optimal --example compare [cycle...]`; `... -- sweep`: adaptive-ECMS (s0, kp,
 //! electric candidate) sweep in the forward plant.
 
-use hevsim_control::{AecmsParams, Controller, Observation, Settings, Strategy};
+use hevsim_control::{AecmsParams, Controller, Observation, Settings, StrategyKind};
 use hevsim_optimal::{compare, DpOptions, FuelEconomy, DEFAULT_EQUIVALENCE_EFFICIENCY};
 use hevsim_powertrain::{DriveCycle, Maps, Plant, PlantParams, Powertrain};
 
@@ -25,7 +25,7 @@ fn main() {
                             ..AecmsParams::default()
                         };
                         let (f, soc, e) =
-                            forward_with(&params, &pt, &cycle, Strategy::Aecms, false, a);
+                            forward_with(&params, &pt, &cycle, StrategyKind::Aecms, false, a);
                         println!("{name} ev={ev} s0={s0} kp={kp}: fuel {f:.1} soc {soc:.4} corr mpg {:.2} mpg {:.2}", e.corrected_mpg, e.mpg);
                     }
                 }
@@ -83,14 +83,14 @@ fn main() {
         }
         let o = plant.outputs();
         for (strategy, ev) in [
-            (Strategy::Ecms, false),
-            (Strategy::Ecms, true),
-            (Strategy::Aecms, true),
+            (StrategyKind::Ecms, false),
+            (StrategyKind::Ecms, true),
+            (StrategyKind::Aecms, true),
         ] {
             let (fuel, soc, e) = forward_controller(&params, &pt, &cycle, strategy, ev);
             println!(
                 "  {strategy}{} in the forward plant: fuel {fuel:.2} g, SOC end {soc:.4}, {}",
-                if ev && strategy == Strategy::Ecms {
+                if ev && strategy == StrategyKind::Ecms {
                     " (electric candidate)"
                 } else {
                     ""
@@ -120,7 +120,7 @@ fn forward_controller(
     params: &PlantParams,
     pt: &Powertrain,
     cycle: &DriveCycle,
-    strategy: Strategy,
+    strategy: StrategyKind,
     electric: bool,
 ) -> (f64, f64, FuelEconomy) {
     forward_with(
@@ -137,7 +137,7 @@ pub fn forward_with(
     params: &PlantParams,
     pt: &Powertrain,
     cycle: &DriveCycle,
-    strategy: Strategy,
+    strategy: StrategyKind,
     electric: bool,
     aecms: AecmsParams,
 ) -> (f64, f64, FuelEconomy) {

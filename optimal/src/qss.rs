@@ -6,7 +6,7 @@
 //! A strategy sees, at step k: the mean speed and the torque demand of the step (what the plant's outputs would
 //! show for that step), the SOC at its start and the means of the previous step (fuel rate, battery power).
 
-use hevsim_control::{AecmsParams, ControlError, Controller, Observation, Settings, Strategy};
+use hevsim_control::{AecmsParams, ControlError, Controller, Observation, Settings, StrategyKind};
 use hevsim_powertrain::baseline::rule_based_em_torque;
 use hevsim_powertrain::plant::PlantOutputs;
 use hevsim_powertrain::powertrain::{OperatingPoint, Powertrain};
@@ -238,7 +238,7 @@ pub fn run_controller(
 ) -> Result<QssRun, ControlError> {
     ctrl.begin_episode()?;
     let mut err = None;
-    let name = ctrl.strategy().as_str();
+    let name = ctrl.strategy().map_or("unregistered", StrategyKind::as_str);
     let run = simulate(pt, steps, soc0, name, |p| {
         let obs = Observation {
             vehicle_speed: p.step.v_mean,
@@ -273,7 +273,7 @@ pub fn run_controller(
     Ok(run)
 }
 
-fn model_controller(pt: &Powertrain, strategy: Strategy, aecms: AecmsParams) -> Controller {
+fn model_controller(pt: &Powertrain, strategy: StrategyKind, aecms: AecmsParams) -> Controller {
     let mut settings = Settings {
         strategy,
         model: Some(Box::new(pt.clone())),
@@ -286,14 +286,14 @@ fn model_controller(pt: &Powertrain, strategy: Strategy, aecms: AecmsParams) -> 
 
 /// The project's ECMS baseline (paper's S = 3, 1 N.m grid over -100..250 N.m) through the controller.
 pub fn run_ecms(pt: &Powertrain, steps: &CycleSteps, soc0: f64) -> QssRun {
-    let mut c = model_controller(pt, Strategy::Ecms, AecmsParams::default());
+    let mut c = model_controller(pt, StrategyKind::Ecms, AecmsParams::default());
     run_controller(pt, steps, soc0, &mut c).expect("ECMS on the quasi-static model")
 }
 
 /// Adaptive ECMS with `params` through the controller.
 pub fn run_aecms(pt: &Powertrain, steps: &CycleSteps, soc0: f64, params: AecmsParams) -> QssRun {
     params.validate().expect("valid adaptive-ECMS parameters");
-    let mut c = model_controller(pt, Strategy::Aecms, params);
+    let mut c = model_controller(pt, StrategyKind::Aecms, params);
     run_controller(pt, steps, soc0, &mut c).expect("adaptive ECMS on the quasi-static model")
 }
 

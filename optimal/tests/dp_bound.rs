@@ -30,7 +30,7 @@ fn check(pt: &Powertrain, steps: &CycleSteps) {
 
     let ecms_ev = {
         let mut s = hevsim_control::Settings {
-            strategy: hevsim_control::Strategy::Ecms,
+            strategy: hevsim_control::StrategyKind::Ecms,
             ecms_electric_candidate: true,
             model: Some(Box::new(pt.clone())),
             ..Default::default()

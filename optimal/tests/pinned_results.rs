@@ -3,7 +3,7 @@
 //! that a change of the controller's structure that changes any number, however little, fails here. The figures
 //! are this build's own, not the paper's.
 
-use hevsim_control::{Controller, LearningMode, PecmsParams, Settings, Strategy, WarmStart};
+use hevsim_control::{Controller, LearningMode, PecmsParams, Settings, StrategyKind, WarmStart};
 use hevsim_optimal::{qss, CycleSteps};
 use hevsim_powertrain::{DriveCycle, Maps, PlantParams, Powertrain};
 
@@ -13,7 +13,7 @@ fn setup() -> (Powertrain, CycleSteps) {
     (pt, steps)
 }
 
-fn settings(pt: &Powertrain, strategy: Strategy) -> Settings {
+fn settings(pt: &Powertrain, strategy: StrategyKind) -> Settings {
     let mut s = Settings {
         strategy,
         model: Some(Box::new(pt.clone())),
@@ -36,7 +36,7 @@ fn hash(values: &[f64]) -> u64 {
     h
 }
 
-fn episode(strategy: Strategy) -> (u64, u64) {
+fn episode(strategy: StrategyKind) -> (u64, u64) {
     let (pt, steps) = setup();
     let mut c = Controller::new(settings(&pt, strategy)).unwrap();
     let run = qss::run_controller(&pt, &steps, 0.6, &mut c).unwrap();
@@ -53,7 +53,7 @@ fn episode(strategy: Strategy) -> (u64, u64) {
 fn training(warm_start: WarmStart, runs: usize) -> (u64, u64) {
     let (pt, steps) = setup();
     let steps = steps.truncated(300);
-    let mut s = settings(&pt, Strategy::QLearning);
+    let mut s = settings(&pt, StrategyKind::QLearning);
     s.warm_start = warm_start;
     s.learning = LearningMode::Train;
     s.seed = 7;
@@ -75,7 +75,7 @@ fn training(warm_start: WarmStart, runs: usize) -> (u64, u64) {
 #[test]
 fn ecms_episode_is_pinned() {
     assert_eq!(
-        episode(Strategy::Ecms),
+        episode(StrategyKind::Ecms),
         (0x40640ab2d5de0a3a, 0x3fddb24535957991)
     );
 }
@@ -83,7 +83,7 @@ fn ecms_episode_is_pinned() {
 #[test]
 fn aecms_episode_is_pinned() {
     assert_eq!(
-        episode(Strategy::Aecms),
+        episode(StrategyKind::Aecms),
         (0x40762613f2ae2c55, 0x3fe31e4ba976d545)
     );
 }
@@ -91,7 +91,7 @@ fn aecms_episode_is_pinned() {
 #[test]
 fn pecms_episode_is_pinned() {
     assert_eq!(
-        episode(Strategy::Pecms),
+        episode(StrategyKind::Pecms),
         (0x4076211ef143bc03, 0x3fe317b567a36287)
     );
 }
@@ -99,7 +99,7 @@ fn pecms_episode_is_pinned() {
 #[test]
 fn qlearning_first_training_run_is_pinned() {
     assert_eq!(
-        episode(Strategy::QLearning),
+        episode(StrategyKind::QLearning),
         (0x405c50326189159e, 0x3fe35dfa2939efb3)
     );
 }
