@@ -476,6 +476,32 @@ mod tests {
         ControllerFmu::instantiate(&ctx, &log).unwrap()
     }
 
+    /// The variable table's descriptions of `run_kind` and `strategy` name what the one run-kind table and the
+    /// strategy registry hold: every code with its kind, every strategy name, and nothing beyond.
+    #[test]
+    fn descriptions_follow_the_run_kind_table_and_the_registry() {
+        use hevsim_control::{RunKind, REGISTRY};
+        let md = &hevsim_model_description::controller::DESCRIPTION;
+        let run_kind = md.by_name("run_kind").unwrap().description;
+        for k in RunKind::ALL {
+            assert!(
+                run_kind.contains(&format!("{} ", k.code())),
+                "{k}: {run_kind}"
+            );
+        }
+        let n = RunKind::ALL.len() as i32;
+        assert!(!run_kind.contains(&format!("{n} ")), "{run_kind}");
+        let strategy = md.by_name("strategy").unwrap().description;
+        for e in &REGISTRY {
+            assert!(strategy.contains(e.name), "{}: {strategy}", e.name);
+        }
+        let default = Settings::default().strategy.as_str();
+        assert!(
+            matches!(md.by_name("strategy").unwrap().start, hevsim_fmi2::variables::Start::String(s) if s == default),
+            "the start value of strategy is not {default}"
+        );
+    }
+
     #[test]
     fn start_values_do_not_override_the_named_configuration() {
         let mut m = fmu();
