@@ -64,8 +64,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::ControlError;
 use crate::reward::RewardParams;
 
-/// Exact definition of the mile per hour: 1 mph = 0.44704 m/s.
-pub const MPH_TO_MPS: f64 = 0.44704;
+pub use hevsim_powertrain::units::MPH_TO_MPS;
 
 /// The heuristic warm start of the paper (Section III.B.1): Q = 0, then Q = `value` in every cell whose speed-bin
 /// value is below `speed_below_mph`, torque-demand-bin value above `torque_demand_above_nm` and action value at least

@@ -37,7 +37,7 @@ impl Default for RewardParams {
             s_chg: 3.0,
             eta_dis: 0.95,
             eta_chg: 0.95,
-            q_lhv_j_per_kg: 42.6e6,
+            q_lhv_j_per_kg: hevsim_powertrain::units::GASOLINE_LHV_J_PER_KG,
             offset: 1.0,
             dt_s: 1.0,
             distance_credit_kg_per_m: 0.0,

@@ -4,6 +4,9 @@ use crate::powertrain_params::POWERTRAIN_PARAMETERS;
 use hevsim_fmi2::{variables, Capabilities, ModelDescription, Var, LOG_CATEGORIES};
 use hevsim_powertrain::params::PlantParams;
 
+/// The start values of the parameters: the default vehicle's, read from its one definition.
+const DEFAULT: PlantParams = PlantParams::DEFAULT;
+
 variables! {
     pub mod vr;
     static OWN = {
@@ -25,24 +28,24 @@ variables! {
         GEAR = 19 => Var::integer("gear").output().desc("Engaged gear (1-4)"),
         FUEL_MASS = 20 => Var::real("fuel_mass").output().unit("g").desc("Fuel used since the start"),
         DISTANCE = 21 => Var::real("distance").output().unit("m").desc("Distance travelled since the start"),
-        MASS = 200 => Var::real("mass").parameter().unit("kg").start_real(1636.0).range(1.0, 1e6).desc("Vehicle mass (paper Table 1, curb weight)"),
-        DRAG_COEFFICIENT = 201 => Var::real("drag_coefficient").parameter().start_real(0.30).range(0.0, 10.0).desc("Aerodynamic drag coefficient Cd (ours)"),
-        FRONTAL_AREA = 202 => Var::real("frontal_area").parameter().unit("m2").start_real(2.2).range(0.0, 100.0).desc("Frontal area A (ours)"),
-        ROLLING_RESISTANCE = 203 => Var::real("rolling_resistance").parameter().start_real(0.009).range(0.0, 1.0)
+        MASS = 200 => Var::real("mass").parameter().unit("kg").start_real(DEFAULT.mass).range(1.0, 1e6).desc("Vehicle mass (paper Table 1, curb weight)"),
+        DRAG_COEFFICIENT = 201 => Var::real("drag_coefficient").parameter().start_real(DEFAULT.drag_coefficient).range(0.0, 10.0).desc("Aerodynamic drag coefficient Cd (ours)"),
+        FRONTAL_AREA = 202 => Var::real("frontal_area").parameter().unit("m2").start_real(DEFAULT.frontal_area).range(0.0, 100.0).desc("Frontal area A (ours)"),
+        ROLLING_RESISTANCE = 203 => Var::real("rolling_resistance").parameter().start_real(DEFAULT.rolling_resistance).range(0.0, 1.0)
             .desc("Rolling resistance coefficient f_roll (ours)"),
-        AIR_DENSITY = 204 => Var::real("air_density").parameter().unit("kg/m3").start_real(1.2).range(0.0, 10.0).desc("Air density rho"),
-        GRAVITY = 205 => Var::real("gravity").parameter().unit("m/s2").start_real(9.81).range(0.0, 100.0).desc("Gravitational acceleration g"),
-        ROAD_GRADE = 206 => Var::real("road_grade").parameter().unit("rad").start_real(0.0).range(-0.45, 0.45).desc("Road slope angle beta"),
-        SOC_INIT = 207 => Var::real("soc_init").parameter().start_real(0.6).range(0.0, 1.0).desc("Initial state of charge"),
-        TORQUE_REF = 208 => Var::real("torque_ref").parameter().unit("N.m").start_real(400.0).range(1.0, 1e5)
+        AIR_DENSITY = 204 => Var::real("air_density").parameter().unit("kg/m3").start_real(DEFAULT.air_density).range(0.0, 10.0).desc("Air density rho"),
+        GRAVITY = 205 => Var::real("gravity").parameter().unit("m/s2").start_real(DEFAULT.gravity).range(0.0, 100.0).desc("Gravitational acceleration g"),
+        ROAD_GRADE = 206 => Var::real("road_grade").parameter().unit("rad").start_real(DEFAULT.road_grade).range(-0.45, 0.45).desc("Road slope angle beta"),
+        SOC_INIT = 207 => Var::real("soc_init").parameter().start_real(DEFAULT.soc_init).range(0.0, 1.0).desc("Initial state of charge"),
+        TORQUE_REF = 208 => Var::real("torque_ref").parameter().unit("N.m").start_real(DEFAULT.torque_ref).range(1.0, 1e5)
             .desc("T_ref: torque demand at full accelerator pedal (paper eq. 18)"),
-        DRIVER_KP = 209 => Var::real("driver_kp").parameter().unit("s/m").start_real(1.0).range(0.0, 1e3)
+        DRIVER_KP = 209 => Var::real("driver_kp").parameter().unit("s/m").start_real(DEFAULT.driver_kp).range(0.0, 1e3)
             .desc("Driver PI proportional gain (pedal per m/s of speed error)"),
-        DRIVER_KI = 210 => Var::real("driver_ki").parameter().unit("1/m").start_real(0.1).range(0.0, 1e3)
+        DRIVER_KI = 210 => Var::real("driver_ki").parameter().unit("1/m").start_real(DEFAULT.driver_ki).range(0.0, 1e3)
             .desc("Driver PI integral gain (pedal per m of integrated speed error)"),
-        DRIVER_KD = 211 => Var::real("driver_kd").parameter().unit("s2/m").start_real(0.0).range(0.0, 1e3)
+        DRIVER_KD = 211 => Var::real("driver_kd").parameter().unit("s2/m").start_real(DEFAULT.driver_kd).range(0.0, 1e3)
             .desc("Driver derivative gain (pedal per m/s2 of speed-error rate); 0 = PI"),
-        SUBSTEP = 212 => Var::real("substep").parameter().unit("s").start_real(0.1).range(1e-4, 1.0)
+        SUBSTEP = 212 => Var::real("substep").parameter().unit("s").start_real(DEFAULT.substep).range(1e-4, 1.0)
             .desc("Fixed integration sub-step inside a communication step"),
     }
 }

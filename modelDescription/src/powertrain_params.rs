@@ -4,43 +4,46 @@
 use hevsim_fmi2::{variables, Var};
 use hevsim_powertrain::params::{Arbitration, EmNoLoadLoss, PlantParams, SplitMode};
 
+/// The start values of the parameters: the default vehicle's, read from its one definition.
+const DEFAULT: PlantParams = PlantParams::DEFAULT;
+
 variables! {
     pub mod vr;
     pub static POWERTRAIN_PARAMETERS = {
-        WHEEL_RADIUS = 100 => Var::real("wheel_radius").parameter().unit("m").start_real(0.31).range(0.05, 2.0)
+        WHEEL_RADIUS = 100 => Var::real("wheel_radius").parameter().unit("m").start_real(DEFAULT.wheel_radius).range(0.05, 2.0)
             .desc("Wheel radius r_whl (ours; not in the paper)"),
-        GEAR_RATIO_1 = 101 => Var::real("gear_ratio_1").parameter().start_real(2.847).range(0.1, 20.0).desc("1st gear ratio (paper Table 1)"),
-        GEAR_RATIO_2 = 102 => Var::real("gear_ratio_2").parameter().start_real(1.552).range(0.1, 20.0).desc("2nd gear ratio (paper Table 1)"),
-        GEAR_RATIO_3 = 103 => Var::real("gear_ratio_3").parameter().start_real(1.0).range(0.1, 20.0).desc("3rd gear ratio (paper Table 1)"),
-        GEAR_RATIO_4 = 104 => Var::real("gear_ratio_4").parameter().start_real(0.7).range(0.1, 20.0).desc("4th gear ratio (paper Table 1)"),
-        FINAL_DRIVE_RATIO = 105 => Var::real("final_drive_ratio").parameter().start_real(4.13).range(0.1, 20.0)
+        GEAR_RATIO_1 = 101 => Var::real("gear_ratio_1").parameter().start_real(DEFAULT.gear_ratios[0]).range(0.1, 20.0).desc("1st gear ratio (paper Table 1)"),
+        GEAR_RATIO_2 = 102 => Var::real("gear_ratio_2").parameter().start_real(DEFAULT.gear_ratios[1]).range(0.1, 20.0).desc("2nd gear ratio (paper Table 1)"),
+        GEAR_RATIO_3 = 103 => Var::real("gear_ratio_3").parameter().start_real(DEFAULT.gear_ratios[2]).range(0.1, 20.0).desc("3rd gear ratio (paper Table 1)"),
+        GEAR_RATIO_4 = 104 => Var::real("gear_ratio_4").parameter().start_real(DEFAULT.gear_ratios[3]).range(0.1, 20.0).desc("4th gear ratio (paper Table 1)"),
+        FINAL_DRIVE_RATIO = 105 => Var::real("final_drive_ratio").parameter().start_real(DEFAULT.final_drive_ratio).range(0.1, 20.0)
             .desc("Final drive ratio r_fd (paper Table 1)"),
-        TRANSMISSION_EFFICIENCY = 106 => Var::real("transmission_efficiency").parameter().start_real(0.95).range(0.01, 1.0)
+        TRANSMISSION_EFFICIENCY = 106 => Var::real("transmission_efficiency").parameter().start_real(DEFAULT.transmission_efficiency).range(0.01, 1.0)
             .desc("Gearbox and final drive efficiency eta_trans (ours)"),
-        SHIFT_UP_SPEED = 107 => Var::real("shift_up_speed").parameter().unit("rpm").start_real(3000.0).range(800.0, 6000.0)
+        SHIFT_UP_SPEED = 107 => Var::real("shift_up_speed").parameter().unit("rpm").start_real(DEFAULT.shift_up_speed).range(800.0, 6000.0)
             .desc("Upshift when the engine would run faster than this"),
-        SHIFT_DOWN_SPEED = 108 => Var::real("shift_down_speed").parameter().unit("rpm").start_real(1300.0).range(800.0, 6000.0)
+        SHIFT_DOWN_SPEED = 108 => Var::real("shift_down_speed").parameter().unit("rpm").start_real(DEFAULT.shift_down_speed).range(800.0, 6000.0)
             .desc("Downshift when the engine would run slower than this"),
-        ENGINE_IDLE_SPEED = 109 => Var::real("engine_idle_speed").parameter().unit("rpm").start_real(800.0).range(100.0, 3000.0)
+        ENGINE_IDLE_SPEED = 109 => Var::real("engine_idle_speed").parameter().unit("rpm").start_real(DEFAULT.engine_idle_speed).range(100.0, 3000.0)
             .desc("Engine idle speed (paper Table 1)"),
-        ENGINE_MAX_SPEED = 110 => Var::real("engine_max_speed").parameter().unit("rpm").start_real(6000.0).range(1000.0, 20000.0)
+        ENGINE_MAX_SPEED = 110 => Var::real("engine_max_speed").parameter().unit("rpm").start_real(DEFAULT.engine_max_speed).range(1000.0, 20000.0)
             .desc("Engine maximum speed (paper Table 1)"),
-        FUEL_LHV = 111 => Var::real("fuel_lhv").parameter().unit("J/kg").start_real(42.6e6).range(1e6, 1e9)
+        FUEL_LHV = 111 => Var::real("fuel_lhv").parameter().unit("J/kg").start_real(DEFAULT.fuel_lhv).range(1e6, 1e9)
             .desc("Fuel lower heating value (ADVISOR gasoline)"),
-        EM_REDUCTION_RATIO = 112 => Var::real("em_reduction_ratio").parameter().start_real(6.0).range(0.1, 50.0)
+        EM_REDUCTION_RATIO = 112 => Var::real("em_reduction_ratio").parameter().start_real(DEFAULT.em_reduction_ratio).range(0.1, 50.0)
             .desc("EM to rear-wheel reduction r_EM (ours)"),
-        EM_MECH_EFFICIENCY = 113 => Var::real("em_mech_efficiency").parameter().start_real(0.97).range(0.01, 1.0)
+        EM_MECH_EFFICIENCY = 113 => Var::real("em_mech_efficiency").parameter().start_real(DEFAULT.em_mech_efficiency).range(0.01, 1.0)
             .desc("EM reduction efficiency eta_EM_mech (ours)"),
-        CELLS_SERIES = 114 => Var::integer("cells_series").parameter().start_integer(250).range(1.0, 10000.0)
+        CELLS_SERIES = 114 => Var::integer("cells_series").parameter().start_integer(DEFAULT.cells_series as i32).range(1.0, 10000.0)
             .desc("Battery cells in series (paper Table 1)"),
-        CELLS_PARALLEL = 115 => Var::integer("cells_parallel").parameter().start_integer(1).range(1.0, 1000.0)
+        CELLS_PARALLEL = 115 => Var::integer("cells_parallel").parameter().start_integer(DEFAULT.cells_parallel as i32).range(1.0, 1000.0)
             .desc("Battery strings in parallel (paper Table 1)"),
-        CELL_CAPACITY = 116 => Var::real("cell_capacity").parameter().unit("A.h").start_real(6.5).range(0.01, 1000.0)
+        CELL_CAPACITY = 116 => Var::real("cell_capacity").parameter().unit("A.h").start_real(DEFAULT.cell_capacity).range(0.01, 1000.0)
             .desc("Cell capacity (paper Table 1)"),
-        BATTERY_CURRENT_MAX = 117 => Var::real("battery_current_max").parameter().unit("A").start_real(200.0).range(0.0, 1e5)
+        BATTERY_CURRENT_MAX = 117 => Var::real("battery_current_max").parameter().unit("A").start_real(DEFAULT.battery_current_max).range(0.0, 1e5)
             .desc("Battery current limit, charge and discharge"),
-        SOC_MIN = 118 => Var::real("soc_min").parameter().start_real(0.3).range(0.0, 1.0).desc("Lower end of the SOC window"),
-        SOC_MAX = 119 => Var::real("soc_max").parameter().start_real(0.9).range(0.0, 1.0).desc("Upper end of the SOC window"),
+        SOC_MIN = 118 => Var::real("soc_min").parameter().start_real(DEFAULT.soc_min).range(0.0, 1.0).desc("Lower end of the SOC window"),
+        SOC_MAX = 119 => Var::real("soc_max").parameter().start_real(DEFAULT.soc_max).range(0.0, 1.0).desc("Upper end of the SOC window"),
         SPLIT = 120 => Var::string("split").parameter().start_string("wheel")
             .desc("Torque split: wheel (EM share counted at its engine-shaft equivalent) or paper (eq. 19 literally)"),
         ARBITRATION = 121 => Var::string("arbitration").parameter().start_string("hold")

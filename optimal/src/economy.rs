@@ -28,7 +28,7 @@
 //! `corrected_mpg` is computed from `corrected_fuel_g`.
 
 use hevsim_powertrain::powertrain::Powertrain;
-use hevsim_powertrain::units::{mpg, G_PER_US_GALLON};
+use hevsim_powertrain::units::{mpg, G_PER_US_GALLON, L_PER_US_GALLON};
 use serde::{Deserialize, Serialize};
 
 /// SAE J1711 charge-sustaining criterion: |NEC| / fuel energy at most 1 %.
@@ -136,7 +136,7 @@ impl FuelEconomy {
 
     /// Litres per 100 km on fuel alone and corrected (density from [`G_PER_US_GALLON`]).
     pub fn l_per_100km(&self) -> (f64, f64) {
-        let l_per_g = 3.785_411_784 / G_PER_US_GALLON;
+        let l_per_g = L_PER_US_GALLON / G_PER_US_GALLON;
         let per = |g: f64| g * l_per_g / (self.distance_m / 1e5);
         (per(self.fuel_g), per(self.corrected_fuel_g))
     }

@@ -1,6 +1,7 @@
 //! Every constant of the plant, with the values of the paper's Table 1 and our documented defaults for what the paper
 //! leaves open (README, "Plant parameters"). Each field is an FMU parameter of the same name.
 
+use crate::units::GASOLINE_LHV_J_PER_KG;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -178,42 +179,48 @@ pub struct PlantParams {
 
 impl Default for PlantParams {
     fn default() -> Self {
-        PlantParams {
-            mass: 1636.0,
-            drag_coefficient: 0.30,
-            frontal_area: 2.2,
-            rolling_resistance: 0.009,
-            wheel_radius: 0.31,
-            air_density: 1.2,
-            gravity: 9.81,
-            road_grade: 0.0,
-            gear_ratios: [2.847, 1.552, 1.0, 0.7],
-            final_drive_ratio: 4.13,
-            transmission_efficiency: 0.95,
-            shift_up_speed: 3000.0,
-            shift_down_speed: 1300.0,
-            engine_idle_speed: 800.0,
-            engine_max_speed: 6000.0,
-            fuel_lhv: 42.6e6,
-            em_reduction_ratio: 6.0,
-            em_mech_efficiency: 0.97,
-            em_no_load_loss: EmNoLoadLoss::Map,
-            cells_series: 250,
-            cells_parallel: 1,
-            cell_capacity: 6.5,
-            battery_current_max: 200.0,
-            soc_min: 0.3,
-            soc_max: 0.9,
-            soc_init: 0.6,
-            torque_ref: 400.0,
-            driver_kp: 1.0,
-            driver_ki: 0.1,
-            driver_kd: 0.0,
-            split: SplitMode::Wheel,
-            arbitration: Arbitration::Hold,
-            substep: 0.1,
-        }
+        PlantParams::DEFAULT
     }
+}
+
+impl PlantParams {
+    /// The default vehicle, as a constant so that the variable tables' start values read it (one definition of
+    /// every default).
+    pub const DEFAULT: PlantParams = PlantParams {
+        mass: 1636.0,
+        drag_coefficient: 0.30,
+        frontal_area: 2.2,
+        rolling_resistance: 0.009,
+        wheel_radius: 0.31,
+        air_density: 1.2,
+        gravity: 9.81,
+        road_grade: 0.0,
+        gear_ratios: [2.847, 1.552, 1.0, 0.7],
+        final_drive_ratio: 4.13,
+        transmission_efficiency: 0.95,
+        shift_up_speed: 3000.0,
+        shift_down_speed: 1300.0,
+        engine_idle_speed: 800.0,
+        engine_max_speed: 6000.0,
+        fuel_lhv: GASOLINE_LHV_J_PER_KG,
+        em_reduction_ratio: 6.0,
+        em_mech_efficiency: 0.97,
+        em_no_load_loss: EmNoLoadLoss::Map,
+        cells_series: 250,
+        cells_parallel: 1,
+        cell_capacity: 6.5,
+        battery_current_max: 200.0,
+        soc_min: 0.3,
+        soc_max: 0.9,
+        soc_init: 0.6,
+        torque_ref: 400.0,
+        driver_kp: 1.0,
+        driver_ki: 0.1,
+        driver_kd: 0.0,
+        split: SplitMode::Wheel,
+        arbitration: Arbitration::Hold,
+        substep: 0.1,
+    };
 }
 
 /// A parameter value the plant cannot run with: names the FMU parameter, its value and the rule it breaks.

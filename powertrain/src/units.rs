@@ -8,6 +8,10 @@ pub const KMH_TO_MPS: f64 = 1.0 / 3.6;
 pub const RPM_TO_RAD_S: f64 = std::f64::consts::PI / 30.0;
 /// rpm per rad/s.
 pub const RAD_S_TO_RPM: f64 = 30.0 / std::f64::consts::PI;
+/// L per US gallon (exact: 231 cubic inches).
+pub const L_PER_US_GALLON: f64 = 3.785_411_784;
+/// J/kg, lower heating value of gasoline (ADVISOR's): the plant's fuel energy and the reward's equivalent fuel.
+pub const GASOLINE_LHV_J_PER_KG: f64 = 42.6e6;
 /// g of gasoline per US gallon (ADVISOR density 749 g/L x 3.785 L).
 pub const G_PER_US_GALLON: f64 = 2835.0;
 /// m per mile.

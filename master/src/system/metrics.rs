@@ -5,13 +5,13 @@
 //! run followed the trace at all.
 
 use hevsim_powertrain::drive_quality::{self, DriveQuality, RoadLoad};
-use hevsim_powertrain::units::{self, MPH_TO_MPS};
+use hevsim_powertrain::units;
 use serde::Serialize;
 
 use super::signals::idx;
 
-/// Tracking tolerance of `time_within_2mph` \[m/s\].
-pub const TRACKING_TOLERANCE_MPS: f64 = 2.0 * MPH_TO_MPS;
+/// Tracking tolerance of `time_within_2mph` \[m/s\]: the drive-quality band's.
+pub const TRACKING_TOLERANCE_MPS: f64 = hevsim_powertrain::drive_quality::SPEED_TOLERANCE_MPS;
 
 /// Running totals of one run.
 #[derive(Debug, Clone)]
