@@ -12,10 +12,12 @@
 //! - [`learning`]: the Table 2 protocol as a state machine over runs.
 //! - [`controller`]: the runtime object ([`Controller`]), the shell around one strategy, with its step semantics.
 //! - [`strategy`]: the [`Strategy`] trait, one module per strategy, and the registry of their names.
+//! - [`closed_loop`]: the controller and our plant in one process, without FMI.
 //! - [`persist`]: the Q-table file format, atomic writes, checked loads.
 //! - [`rng`]: the deterministic random generator.
 
 pub mod aecms;
+pub mod closed_loop;
 pub mod config;
 pub mod controller;
 pub mod ecms;

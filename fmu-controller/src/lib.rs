@@ -13,6 +13,7 @@
 //! max(1/n, alpha) and `epsilon` the exploration rate of iteration 1 (it then decays).
 #![allow(non_snake_case)] // the library is named after the modelIdentifier, as FMI requires
 
+use hevsim_control::closed_loop;
 use hevsim_control::{
     AecmsParams, AlphaSchedule, Controller, EpisodeSummary, LearningMode, Observation, PecmsParams,
     QConfig, Settings, StrategyKind, WarmStart,
@@ -182,9 +183,8 @@ impl ControllerFmu {
         if set(vr::ETA_CHG) {
             config.reward.eta_chg = x.eta_chg;
         }
-        config.reward.q_lhv_j_per_kg = self.powertrain.fuel_lhv;
         let needs_model = strategy.needs_model() || warm_start == WarmStart::Ecms;
-        let model: Option<Box<dyn hevsim_control::PowertrainModel + Send>> = if needs_model {
+        let model = if needs_model {
             let dir = if p.maps_dir.is_empty() {
                 self.resources.clone().ok_or(
                     "ECMS needs the component maps: fmuResourceLocation is not a file: URI and maps_dir is empty",
@@ -194,14 +194,14 @@ impl ControllerFmu {
             };
             let maps = Maps::cached_from_dir(&dir).map_err(|e| format!("ECMS model: {e}"))?;
             // Only the powertrain constants of `self.powertrain` are settable here; the rest keep the defaults.
-            Some(Box::new(
+            Some(
                 Powertrain::try_new(self.powertrain.clone(), maps)
                     .map_err(|e| format!("ECMS model: {e}"))?,
-            ))
+            )
         } else {
             None
         };
-        Ok(Settings {
+        let mut settings = Settings {
             strategy,
             warm_start,
             learning,
@@ -209,7 +209,6 @@ impl ControllerFmu {
             seed: p.seed as u64,
             qtable_path: (!p.qtable_path.is_empty()).then(|| PathBuf::from(&p.qtable_path)),
             qtable_sync: p.qtable_sync,
-            model,
             ecms_electric_candidate: p.ecms_electric_candidate,
             aecms: AecmsParams {
                 soc_target: x.aecms.soc_target,
@@ -226,7 +225,10 @@ impl ControllerFmu {
                 demand_max_nm: x.pecms.demand_max,
             },
             ..Settings::default()
-        })
+        };
+        // The reward's heating value and the ECMS model are the plant's (its powertrain constants as set here).
+        closed_loop::for_plant(&mut settings, &self.powertrain, model);
+        Ok(settings)
     }
 
     fn string_field(&mut self, r: u32) -> Option<&mut String> {

@@ -20,8 +20,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
+use hevsim_control::closed_loop::{self, LoopPlant};
 use hevsim_control::{
-    Controller, LearningMode, Observation, QConfig, Settings, StrategyKind, WarmStart,
+    ControlError, Controller, LearningMode, Observation, QConfig, Settings, StrategyKind, WarmStart,
 };
 use hevsim_powertrain::{Maps, Plant, PlantParams, Powertrain};
 use serde::Serialize;
@@ -214,17 +215,15 @@ impl Floor {
             .map_err(|e| Error::new(format!("bench floor: {e}")))?;
         // The same work as the FMU's plant, which keeps no energy ledger.
         plant.set_keep_ledger(false);
-        let mut config = QConfig::paper();
-        config.reward.q_lhv_j_per_kg = params.fuel_lhv;
-        let model: Option<Box<dyn hevsim_control::PowertrainModel + Send>> = if ecms {
-            Some(Box::new(
-                Powertrain::try_new(params, maps)
+        let model = if ecms {
+            Some(
+                Powertrain::try_new(params.clone(), maps)
                     .map_err(|e| Error::new(format!("bench floor: {e}")))?,
-            ))
+            )
         } else {
             None
         };
-        let controller = Controller::new(Settings {
+        let mut settings = Settings {
             strategy: if ecms {
                 StrategyKind::Ecms
             } else {
@@ -232,47 +231,28 @@ impl Floor {
             },
             warm_start: WarmStart::Cold,
             learning: LearningMode::Off,
-            config,
+            config: QConfig::paper(),
             seed: 1,
             qtable_path: None,
-            model,
             ..Settings::default()
-        })
-        .map_err(|e| Error::new(format!("bench floor: {e}")))?;
+        };
+        closed_loop::for_plant(&mut settings, &params, model);
+        let controller =
+            Controller::new(settings).map_err(|e| Error::new(format!("bench floor: {e}")))?;
         Ok(Floor { plant, controller })
     }
 
     /// One episode; returns (fuel \[g\], loop seconds).
     fn episode(&mut self, feed: &ReferenceFeed) -> Result<(f64, f64)> {
-        let err = |e: &dyn std::fmt::Display| Error::new(format!("bench floor: {e}"));
         self.plant.reset();
-        self.controller.begin_episode().map_err(|e| err(&e))?;
-        let obs = |p: &Plant| {
-            let o = p.outputs();
-            Observation {
-                vehicle_speed: o.vehicle_speed,
-                torque_demand: o.torque_demand,
-                soc: o.soc,
-                fuel_rate: o.fuel_rate,
-                battery_power: o.battery_power,
-            }
+        let mut driven = Driven {
+            plant: &mut self.plant,
+            feed,
+            started: None,
+            loop_s: 0.0,
         };
-        let t0 = Instant::now();
-        for k in 0..feed.steps {
-            let t = feed.time(k);
-            let cmd = self
-                .controller
-                .step(&obs(&self.plant))
-                .map_err(|e| err(&e))?;
-            let (r, dr) = (feed.at_point[k], feed.slope[k]);
-            self.plant
-                .step(t, feed.h, r, dr, cmd)
-                .map_err(|e| err(&e))?;
-        }
-        let loop_s = t0.elapsed().as_secs_f64();
-        self.controller
-            .finish_episode(&obs(&self.plant))
-            .map_err(|e| err(&e))?;
+        closed_loop::run_episode(&mut self.controller, &mut driven, feed.steps).map_err(|e| e.0)?;
+        let loop_s = driven.loop_s;
         Ok((self.plant.outputs().fuel_mass, loop_s))
     }
 
@@ -281,16 +261,7 @@ impl Floor {
     /// Returns (plant loop seconds, controller loop seconds).
     fn components(&mut self, feed: &ReferenceFeed) -> Result<(f64, f64)> {
         let err = |e: &dyn std::fmt::Display| Error::new(format!("bench floor: {e}"));
-        let obs = |p: &Plant| {
-            let o = p.outputs();
-            Observation {
-                vehicle_speed: o.vehicle_speed,
-                torque_demand: o.torque_demand,
-                soc: o.soc,
-                fuel_rate: o.fuel_rate,
-                battery_power: o.battery_power,
-            }
-        };
+        let obs = |p: &Plant| Observation::from(&p.outputs());
         let mut observations = Vec::with_capacity(feed.steps + 1);
         let mut cmds = Vec::with_capacity(feed.steps);
         self.plant.reset();
@@ -322,6 +293,47 @@ impl Floor {
         let ctrl_s = t0.elapsed().as_secs_f64();
         self.controller.finish_episode(&last).map_err(|e| err(&e))?;
         Ok((plant_s, ctrl_s))
+    }
+}
+
+/// A bench-floor error, with its context.
+struct FloorError(Error);
+
+impl From<ControlError> for FloorError {
+    fn from(e: ControlError) -> FloorError {
+        FloorError(Error::new(format!("bench floor: {e}")))
+    }
+}
+
+/// The floor's plant in the loop, stepped along the reference feed; times the loop from the first observation to
+/// the final one (the controller's begin and finish, which the FMUs do in initialisation and termination, outside).
+struct Driven<'a> {
+    plant: &'a mut Plant,
+    feed: &'a ReferenceFeed,
+    started: Option<Instant>,
+    loop_s: f64,
+}
+
+impl LoopPlant for Driven<'_> {
+    type Error = FloorError;
+
+    #[inline]
+    fn observe(&mut self, k: usize) -> Observation {
+        if k == 0 {
+            self.started = Some(Instant::now());
+        }
+        if k == self.feed.steps {
+            self.loop_s = self.started.map_or(0.0, |t| t.elapsed().as_secs_f64());
+        }
+        Observation::from(&self.plant.outputs())
+    }
+
+    #[inline]
+    fn apply(&mut self, k: usize, em_torque_cmd: f64) -> std::result::Result<(), FloorError> {
+        let f = self.feed;
+        self.plant
+            .step(f.time(k), f.h, f.at_point[k], f.slope[k], em_torque_cmd)
+            .map_err(|e| FloorError(Error::new(format!("bench floor: {e}"))))
     }
 }
 

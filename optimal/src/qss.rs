@@ -6,6 +6,7 @@
 //! A strategy sees, at step k: the mean speed and the torque demand of the step (what the plant's outputs would
 //! show for that step), the SOC at its start and the means of the previous step (fuel rate, battery power).
 
+use hevsim_control::closed_loop::{self, LoopPlant};
 use hevsim_control::{AecmsParams, ControlError, Controller, Observation, Settings, StrategyKind};
 use hevsim_powertrain::baseline::rule_based_em_torque;
 use hevsim_powertrain::plant::PlantOutputs;
@@ -123,49 +124,66 @@ pub struct QssRun {
     pub economy: FuelEconomy,
 }
 
-/// Runs `policy` (returns the EM command in N.m) over `steps` from `soc0`.
-pub fn simulate(
-    pt: &Powertrain,
-    steps: &CycleSteps,
-    soc0: f64,
-    strategy: &str,
-    mut policy: impl FnMut(&PolicyInput) -> f64,
-) -> QssRun {
-    let n = steps.len();
-    let mut run = QssRun {
-        strategy: strategy.to_string(),
-        cycle: steps.name.clone(),
-        time_s: steps.time_s.clone(),
-        soc: Vec::with_capacity(n + 1),
-        em_torque_cmd: Vec::with_capacity(n),
-        em_torque: Vec::with_capacity(n),
-        engine_torque: Vec::with_capacity(n),
-        gear: Vec::with_capacity(n),
-        fuel_g_step: Vec::with_capacity(n),
-        fuel_g: 0.0,
-        distance_m: steps.distance(),
-        soc_init: soc0,
-        soc_final: soc0,
-        battery_terminal_j: 0.0,
-        battery_chemical_j: 0.0,
-        engine_work_j: 0.0,
-        engine_efficiency_mean: 0.0,
-        unmet_steps: 0,
-        limited_steps: 0,
-        economy: FuelEconomy::new(0.0, 0.0, 0.0, 1.0, 1.0),
-    };
-    let mut soc = soc0;
-    run.soc.push(soc);
-    let (mut prev_fuel_rate, mut prev_battery_power) = (0.0, 0.0);
-    for (k, step) in steps.steps.iter().enumerate() {
-        let cmd = policy(&PolicyInput {
+/// A quasi-static run in progress: the loop's plant ([`LoopPlant`]) over `steps`, recording into its [`QssRun`].
+struct QssPlant<'a> {
+    pt: &'a Powertrain,
+    steps: &'a CycleSteps,
+    run: QssRun,
+    soc: f64,
+    prev_fuel_rate: f64,
+    prev_battery_power: f64,
+}
+
+impl<'a> QssPlant<'a> {
+    fn new(pt: &'a Powertrain, steps: &'a CycleSteps, soc0: f64, strategy: &str) -> Self {
+        let n = steps.len();
+        let mut run = QssRun {
+            strategy: strategy.to_string(),
+            cycle: steps.name.clone(),
+            time_s: steps.time_s.clone(),
+            soc: Vec::with_capacity(n + 1),
+            em_torque_cmd: Vec::with_capacity(n),
+            em_torque: Vec::with_capacity(n),
+            engine_torque: Vec::with_capacity(n),
+            gear: Vec::with_capacity(n),
+            fuel_g_step: Vec::with_capacity(n),
+            fuel_g: 0.0,
+            distance_m: steps.distance(),
+            soc_init: soc0,
+            soc_final: soc0,
+            battery_terminal_j: 0.0,
+            battery_chemical_j: 0.0,
+            engine_work_j: 0.0,
+            engine_efficiency_mean: 0.0,
+            unmet_steps: 0,
+            limited_steps: 0,
+            economy: FuelEconomy::new(0.0, 0.0, 0.0, 1.0, 1.0),
+        };
+        run.soc.push(soc0);
+        QssPlant {
+            pt,
+            steps,
+            run,
+            soc: soc0,
+            prev_fuel_rate: 0.0,
+            prev_battery_power: 0.0,
+        }
+    }
+
+    fn input(&self, k: usize) -> PolicyInput<'a> {
+        PolicyInput {
             k,
-            step,
-            soc,
-            prev_fuel_rate,
-            prev_battery_power,
-        });
-        let a = apply(pt, step, cmd, soc);
+            step: &self.steps.steps[k],
+            soc: self.soc,
+            prev_fuel_rate: self.prev_fuel_rate,
+            prev_battery_power: self.prev_battery_power,
+        }
+    }
+
+    fn step(&mut self, k: usize, cmd: f64) {
+        let step = &self.steps.steps[k];
+        let a = apply(self.pt, step, cmd, self.soc);
+        let run = &mut self.run;
         run.em_torque_cmd.push(cmd);
         run.em_torque.push(a.op.em_torque);
         run.engine_torque.push(a.op.engine_torque);
@@ -177,27 +195,84 @@ pub fn simulate(
         run.engine_work_j += a.engine_work_j;
         run.unmet_steps += usize::from(!a.followed || !step.brake_followable);
         run.limited_steps += usize::from(a.op.em_limited);
-        prev_fuel_rate = a.op.fuel_rate_gps;
-        prev_battery_power = a.op.battery_power_w;
-        soc = a.soc_next;
-        run.soc.push(soc);
+        self.prev_fuel_rate = a.op.fuel_rate_gps;
+        self.prev_battery_power = a.op.battery_power_w;
+        self.soc = a.soc_next;
+        run.soc.push(self.soc);
     }
-    run.soc_final = soc;
-    let fuel_j = run.fuel_g * 1e-3 * pt.params.fuel_lhv;
-    run.engine_efficiency_mean = if fuel_j > 0.0 {
-        run.engine_work_j / fuel_j
-    } else {
-        0.0
-    };
-    run.economy = FuelEconomy::from_soc(
-        pt,
-        run.fuel_g,
-        run.distance_m,
-        soc0,
-        soc,
-        DEFAULT_EQUIVALENCE_EFFICIENCY,
-    );
-    run
+
+    fn finish(self) -> QssRun {
+        let (pt, soc) = (self.pt, self.soc);
+        let mut run = self.run;
+        run.soc_final = soc;
+        let fuel_j = run.fuel_g * 1e-3 * pt.params.fuel_lhv;
+        run.engine_efficiency_mean = if fuel_j > 0.0 {
+            run.engine_work_j / fuel_j
+        } else {
+            0.0
+        };
+        run.economy = FuelEconomy::from_soc(
+            pt,
+            run.fuel_g,
+            run.distance_m,
+            run.soc_init,
+            soc,
+            DEFAULT_EQUIVALENCE_EFFICIENCY,
+        );
+        run
+    }
+}
+
+impl LoopPlant for QssPlant<'_> {
+    type Error = ControlError;
+
+    /// The step's mean speed and demand, the SOC at its start and the previous step's means, as the controller
+    /// FMU sees a plant; after the last step, the final state (the cycle's end speed, no demand, the last step's
+    /// mean fuel rate).
+    fn observe(&mut self, k: usize) -> Observation {
+        if let Some(step) = self.steps.steps.get(k) {
+            return Observation {
+                vehicle_speed: step.v_mean,
+                torque_demand: step.torque_demand,
+                soc: self.soc,
+                fuel_rate: self.prev_fuel_rate,
+                battery_power: self.prev_battery_power,
+            };
+        }
+        let last = self.steps.steps.last();
+        Observation {
+            vehicle_speed: last.map_or(0.0, |s| s.v1),
+            torque_demand: 0.0,
+            soc: self.soc,
+            fuel_rate: self
+                .run
+                .fuel_g_step
+                .last()
+                .map_or(0.0, |f| f / last.map_or(1.0, |s| s.dt)),
+            battery_power: 0.0,
+        }
+    }
+
+    fn apply(&mut self, k: usize, em_torque_cmd: f64) -> Result<(), ControlError> {
+        self.step(k, em_torque_cmd);
+        Ok(())
+    }
+}
+
+/// Runs `policy` (returns the EM command in N.m) over `steps` from `soc0`.
+pub fn simulate(
+    pt: &Powertrain,
+    steps: &CycleSteps,
+    soc0: f64,
+    strategy: &str,
+    mut policy: impl FnMut(&PolicyInput) -> f64,
+) -> QssRun {
+    let mut plant = QssPlant::new(pt, steps, soc0, strategy);
+    for k in 0..steps.len() {
+        let cmd = policy(&plant.input(k));
+        plant.step(k, cmd);
+    }
+    plant.finish()
 }
 
 impl QssRun {
@@ -227,60 +302,27 @@ pub fn run_schedule(
     })
 }
 
-/// The controller (any strategy) in the loop: observations are the step's mean speed and demand, the SOC at its
-/// start and the previous step's means, as the controller FMU sees a plant; the episode is finished with the final
-/// state.
+/// The controller (any strategy) in the loop ([`closed_loop::run_episode`]) on the quasi-static model; the
+/// observations are [`QssPlant`]'s.
 pub fn run_controller(
     pt: &Powertrain,
     steps: &CycleSteps,
     soc0: f64,
     ctrl: &mut Controller,
 ) -> Result<QssRun, ControlError> {
-    ctrl.begin_episode()?;
-    let mut err = None;
     let name = ctrl.strategy().map_or("unregistered", StrategyKind::as_str);
-    let run = simulate(pt, steps, soc0, name, |p| {
-        let obs = Observation {
-            vehicle_speed: p.step.v_mean,
-            torque_demand: p.step.torque_demand,
-            soc: p.soc,
-            fuel_rate: p.prev_fuel_rate,
-            battery_power: p.prev_battery_power,
-        };
-        match ctrl.step(&obs) {
-            Ok(t) => t,
-            Err(e) => {
-                err.get_or_insert(e);
-                0.0
-            }
-        }
-    });
-    if let Some(e) = err {
-        return Err(e);
-    }
-    let last = steps.steps.last();
-    let final_obs = Observation {
-        vehicle_speed: last.map_or(0.0, |s| s.v1),
-        torque_demand: 0.0,
-        soc: run.soc_final,
-        fuel_rate: run
-            .fuel_g_step
-            .last()
-            .map_or(0.0, |f| f / last.map_or(1.0, |s| s.dt)),
-        battery_power: 0.0,
-    };
-    ctrl.finish_episode(&final_obs)?;
-    Ok(run)
+    let mut plant = QssPlant::new(pt, steps, soc0, name);
+    closed_loop::run_episode(ctrl, &mut plant, steps.len())?;
+    Ok(plant.finish())
 }
 
 fn model_controller(pt: &Powertrain, strategy: StrategyKind, aecms: AecmsParams) -> Controller {
     let mut settings = Settings {
         strategy,
-        model: Some(Box::new(pt.clone())),
         aecms,
         ..Settings::default()
     };
-    settings.config.reward.q_lhv_j_per_kg = pt.params.fuel_lhv;
+    closed_loop::for_plant(&mut settings, &pt.params, Some(pt.clone()));
     Controller::new(settings).expect("default ECMS settings are valid")
 }
 
