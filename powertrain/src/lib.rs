@@ -15,8 +15,7 @@
 //!
 //! Additions: `Plant::step` returns `Result<(), StepError>` (negative/NaN step or NaN input);
 //! `Plant::update_outputs(speed_ref, em_torque_cmd)` refreshes the instantaneous outputs without advancing time
-//! (they depend directly on both inputs); `PlantState::{to_bytes, from_bytes}` is an exact binary encoding;
-//! `Plant::ledger()` gives the [`plant::EnergyLedger`]; `Powertrain::operating_point_braking` adds the brake pedal;
+//! (they depend directly on both inputs); `Plant::ledger()` gives the [`plant::EnergyLedger`]; `Powertrain::operating_point_braking` adds the brake pedal;
 //! `Maps::embedded_arc()` is a parsed-once shared copy; `baseline::rule_based_em_torque` is the simple split used
 //! by the tests and the benchmark.
 

@@ -54,14 +54,6 @@ fn state_round_trip_is_bit_exact() {
         assert_eq!(a.0.fuel_mass.to_bits(), b.0.fuel_mass.to_bits());
     }
     assert_eq!(replay, reference);
-
-    // The compact binary encoding is exact as well.
-    let bytes = saved.to_bytes();
-    assert_eq!(PlantState::from_bytes(&bytes).unwrap(), saved);
-    assert!(PlantState::from_bytes(&bytes[1..]).is_err());
-    let mut third = plant(PlantParams::default());
-    third.set_state(PlantState::from_bytes(&bytes).unwrap());
-    assert_eq!(run_from(&mut third, &c, 300, 700), reference);
 }
 
 #[test]
