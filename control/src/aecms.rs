@@ -26,8 +26,8 @@
 //!
 //! # Defaults
 //!
-//! `soc_target` 0.6 (the plant's `soc_init`), `s0` 3.2, `kp` 20, `ki` 0, `s` in [1, 6], electric candidate on.
-//! Measured on the quasi-static model of the shipped vehicle (hevsim-optimal's `qss`, 1 N.m grid -100..250 plus the
+//! `soc_target` 0.6 (the plant's `soc_init`), `s0` 3.2, `kp` 20, `ki` 0, `s` in [1, 6], electric candidate on,
+//! chosen on the quasi-static model of the shipped vehicle (hevsim-optimal's `qss`, 1 N.m grid -100..250 plus the
 //! electric candidate): see [`AecmsParams::default`].
 
 use serde::{Deserialize, Serialize};
@@ -60,10 +60,10 @@ impl Default for AecmsParams {
     /// Chosen on the quasi-static model (UDDS, HWFET, WLTC Class 3b, from SOC 0.6). `s0 = 3.2`: the fuel value of
     /// charge that the DP optimum implies is 1 J of stored energy per 1/(0.30 LHV) kg of fuel on all three cycles,
     /// i.e. `s / eta_dis = 1/0.30` for terminal energy, `s` about 3.2; with a constant `s` (kp = 0) the best
-    /// corrected fuel lies at s = 3.2..3.3 on every cycle. `kp = 20` (1 % of SOC error moves `s` by 0.2) brings the
-    /// final SOC to 0.6006 (UDDS), 0.6026 (HWFET) and 0.5893 (WLTC): |NEC| below 1 % of the fuel energy (SAE J1711)
-    /// on all three, at a cost of 0.1..0.3 % in corrected fuel against kp = 5..10 (which leave WLTC at 0.583, at the
-    /// J1711 limit). The bounds only matter far from the target (0.1 of SOC error moves `s` by 2).
+    /// corrected fuel lies at s = 3.2..3.3 on every cycle. `kp = 20` (1 % of SOC error moves `s` by 0.2) is the
+    /// smallest gain that keeps |NEC| below 1 % of the fuel energy (SAE J1711) on all three cycles; smaller gains
+    /// save a little corrected fuel but leave WLTC at the J1711 limit (figures in docs/benchmarks.md). The bounds only
+    /// matter far from the target (0.1 of SOC error moves `s` by 2).
     fn default() -> Self {
         AecmsParams {
             soc_target: 0.6,

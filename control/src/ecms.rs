@@ -28,8 +28,7 @@
 //!
 //! On a fixed grid the EM torque that covers the whole demand (engine off) is almost never a candidate, and a
 //! torque above it does not "meet" the demand (it overshoots), so rule 2 keeps the engine running at a fraction of
-//! a N.m, with its idle-level fuel rate, on every traction step: measured on the quasi-static model of the shipped
-//! vehicle (hevsim-optimal), the engine then runs on 100 % of the traction steps of UDDS. With
+//! a N.m, with its idle-level fuel rate, on every traction step, and the baseline never drives electrically. With
 //! [`Ecms::set_electric_candidate`], the model's [`PowertrainModel::electric_torque`] (when it has one) is evaluated as
 //! one more candidate, under the same rules. Only [`Ecms::choose_torque`] can return it (it has no index).
 

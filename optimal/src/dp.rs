@@ -38,8 +38,8 @@
 //! of them. The next SOC of each candidate comes from the Rint current (the battery model's formula) computed
 //! exactly on a SOC sub-grid (the battery table's breakpoints, 0.005 apart, where OCV and R are linear in between)
 //! and interpolated linearly to the nodes ([`DeltaSoc::Subgrid`]; [`DeltaSoc::Exact`] computes it at every node).
-//! Measured on UDDS, 1001 points, 1 thread: 1.07 s with the exact current at every node, 0.69 s with the sub-grid,
-//! same solution (DP value and corrected fuel within 1e-6 g, tested). Then the cost-to-go is interpolated and the
+//! The sub-grid gives the same solution (DP value and corrected fuel within 1e-6 g, tested) for less work than the
+//! exact current at every node (docs/benchmarks.md has the timing). Then the cost-to-go is interpolated and the
 //! minimum kept. Nodes are split between threads (std scoped threads, one split per step). Forward pass: from
 //! `soc_init`, at each step every candidate is evaluated by [`crate::qss::apply`] at the exact SOC, and the one
 //! minimising fuel + interpolated cost-to-go is applied. The reported fuel and SOC trajectory are those of this
@@ -48,20 +48,11 @@
 //!
 //! # Accuracy and cost
 //!
-//! Corrected fuel of the forward pass against the number of SOC points (`cargo run --release --example accuracy`):
-//!
-//! | cycle | 1001 | 2001 (default) | 4001 | 8001 | best constant-factor ECMS |
-//! |---|---|---|---|---|---|
-//! | UDDS | 308.470 g | 308.445 g | 308.428 g | 308.418 g | 308.554 g (s = 3.25) |
-//! | HWFET | 512.886 g | 512.813 g | 512.786 g | 512.772 g | 513.593 g (s = 3.35) |
-//! | WLTC 3b | 769.099 g | 769.048 g | 769.013 g | 768.998 g | 769.681 g (s = 3.20) |
-//!
-//! The default 2001 points are within 0.05 g (0.01 %) of 8001. A constant-factor ECMS tuned per cycle (with the
-//! electric candidate) comes within 0.03..0.15 % of the optimum, as Pontryagin's principle predicts when the SOC
-//! limits do not bind; at 1001 points the DP's own error is of that order on short cycles (UDDS first 505 s:
-//! 160.808 g at 1001 points, 160.710 g at 2001, 160.658 g at 16 001, best ECMS 160.743 g), hence the default.
-//! UDDS solves in 0.6..0.9 s (1001 points) and 1.3..1.8 s (2001) on the 2-core machine, depending on its load
-//! (`cargo bench -p hevsim-optimal --bench dp`).
+//! The default of 2001 SOC points is the resolution at which the DP's own discretisation error is well below the
+//! gap between the optimum and a constant-factor ECMS tuned per cycle (which Pontryagin's principle puts close to
+//! the optimum when the SOC limits do not bind); at 1001 points it is of that order on short cycles. The corrected
+//! fuel against the number of points (`cargo run --release --example accuracy`) is in docs/benchmarks.md.
+//! Its solve time is in docs/benchmarks.md (`cargo bench -p hevsim-optimal --bench dp`).
 
 use std::path::Path;
 use std::time::Instant;

@@ -142,7 +142,8 @@ pub struct Plant {
     deferred: Deferred,
     /// Where the last sub-step's map lookups landed (speed only, not state: results do not depend on them).
     hints: CellHints,
-    /// Integrate the [`EnergyLedger`] (a seventh of a sub-step's cost; nothing else depends on it).
+    /// Integrate the [`EnergyLedger`]. Nothing else depends on it, so a caller that does not read it (the FMU)
+    /// switches it off and saves its share of every sub-step.
     keep_ledger: bool,
 }
 
