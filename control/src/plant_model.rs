@@ -20,7 +20,7 @@ impl PowertrainModel for Powertrain {
         Powertrain::select_gear(self, speed_mps, current_gear)
     }
 
-    /// Feasibility is [`feasible`]; the wheel forces are the operating point's (powertrain force and the force the
+    /// Feasibility is `feasible`; the wheel forces are the operating point's (powertrain force and the force the
     /// demand asks for), which rank the candidates when none meets the demand.
     fn evaluate(
         &self,

@@ -302,8 +302,9 @@ pub fn run_schedule(
     })
 }
 
-/// The controller (any strategy) in the loop ([`closed_loop::run_episode`]) on the quasi-static model; the
-/// observations are [`QssPlant`]'s.
+/// The controller (any strategy) in the loop ([`closed_loop::run_episode`]) on the quasi-static model: at each step
+/// it sees the step's mean speed and demand, the SOC at its start and the previous step's means, as the controller
+/// FMU sees a plant; the episode is finished with the final state.
 pub fn run_controller(
     pt: &Powertrain,
     steps: &CycleSteps,
