@@ -561,7 +561,8 @@ impl Controller {
     /// End of the run: close the last transition with the final observation, then let the strategy learn from
     /// the run ((Q-learning, training) the experience evaluation and Q update, and the file written atomically
     /// with a path). If saving fails, the strategy rolls its state back to what the file still holds and the error
-    /// is returned.
+    /// is returned; after any error of the strategy's end of run, `last_update_accepted` is false (nothing it
+    /// learned from this run is kept).
     pub fn finish_episode(
         &mut self,
         final_obs: &Observation,
