@@ -4,7 +4,8 @@
 //! `cargo run --release -p hevsim-optimal --example compare [cycle...]`; `... -- sweep`: adaptive-ECMS (s0, kp,
 //! electric candidate) sweep in the forward plant.
 
-use hevsim_control::{AecmsParams, Controller, Observation, Settings, StrategyKind};
+use hevsim_control::closed_loop::{self, LoopPlant};
+use hevsim_control::{AecmsParams, ControlError, Controller, Observation, Settings, StrategyKind};
 use hevsim_optimal::{compare, DpOptions, FuelEconomy, DEFAULT_EQUIVALENCE_EFFICIENCY};
 use hevsim_powertrain::{DriveCycle, Maps, Plant, PlantParams, Powertrain};
 
@@ -143,33 +144,17 @@ pub fn forward_with(
 ) -> (f64, f64, FuelEconomy) {
     let mut settings = Settings {
         strategy,
-        model: Some(Box::new(pt.clone())),
         ecms_electric_candidate: electric,
         aecms,
         ..Settings::default()
     };
-    settings.config.reward.q_lhv_j_per_kg = params.fuel_lhv;
+    closed_loop::for_plant(&mut settings, params, Some(pt.clone()));
     let mut ctrl = Controller::new(settings).expect("settings");
-    ctrl.begin_episode().expect("begin");
     let mut plant = Plant::new(params.clone(), Maps::embedded_arc()).expect("plant");
-    let obs = |o: &hevsim_powertrain::PlantOutputs| Observation {
-        vehicle_speed: o.vehicle_speed,
-        torque_demand: o.torque_demand,
-        soc: o.soc,
-        fuel_rate: o.fuel_rate,
-        battery_power: o.battery_power,
-    };
     plant.update_outputs(cycle.speed_at(0.0), 0.0);
-    for k in 0..cycle.len() - 1 {
-        let t = cycle.time_s[k];
-        let h = cycle.time_s[k + 1] - t;
-        let cmd = ctrl.step(&obs(&plant.outputs())).expect("step");
-        plant
-            .step(t, h, cycle.speed_at(t), cycle.slope_at(t), cmd)
-            .expect("plant step");
-    }
-    let o = plant.outputs();
-    ctrl.finish_episode(&obs(&o)).expect("finish");
+    let mut forward = Forward { plant, cycle };
+    closed_loop::run_episode(&mut ctrl, &mut forward, cycle.len() - 1).expect("episode");
+    let o = forward.plant.outputs();
     let e = FuelEconomy::from_soc(
         pt,
         o.fuel_mass,
@@ -179,4 +164,28 @@ pub fn forward_with(
         DEFAULT_EQUIVALENCE_EFFICIENCY,
     );
     (o.fuel_mass, o.soc, e)
+}
+
+/// The plant in the loop, following `cycle`.
+struct Forward<'a> {
+    plant: Plant,
+    cycle: &'a DriveCycle,
+}
+
+impl LoopPlant for Forward<'_> {
+    type Error = ControlError;
+
+    fn observe(&mut self, _k: usize) -> Observation {
+        Observation::from(&self.plant.outputs())
+    }
+
+    fn apply(&mut self, k: usize, em_torque_cmd: f64) -> Result<(), ControlError> {
+        let c = self.cycle;
+        let t = c.time_s[k];
+        let h = c.time_s[k + 1] - t;
+        self.plant
+            .step(t, h, c.speed_at(t), c.slope_at(t), em_torque_cmd)
+            .expect("plant step");
+        Ok(())
+    }
 }

@@ -32,10 +32,9 @@ fn check(pt: &Powertrain, steps: &CycleSteps) {
         let mut s = hevsim_control::Settings {
             strategy: hevsim_control::StrategyKind::Ecms,
             ecms_electric_candidate: true,
-            model: Some(Box::new(pt.clone())),
             ..Default::default()
         };
-        s.config.reward.q_lhv_j_per_kg = pt.params.fuel_lhv;
+        hevsim_control::closed_loop::for_plant(&mut s, &pt.params, Some(pt.clone()));
         let mut c = hevsim_control::Controller::new(s).unwrap();
         qss::run_controller(pt, steps, 0.6, &mut c).unwrap()
     };

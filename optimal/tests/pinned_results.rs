@@ -3,7 +3,9 @@
 //! that a change of the controller's structure that changes any number, however little, fails here. The figures
 //! are this build's own, not the paper's.
 
-use hevsim_control::{Controller, LearningMode, PecmsParams, Settings, StrategyKind, WarmStart};
+use hevsim_control::{
+    closed_loop, Controller, LearningMode, PecmsParams, Settings, StrategyKind, WarmStart,
+};
 use hevsim_optimal::{qss, CycleSteps};
 use hevsim_powertrain::{DriveCycle, Maps, PlantParams, Powertrain};
 
@@ -16,11 +18,10 @@ fn setup() -> (Powertrain, CycleSteps) {
 fn settings(pt: &Powertrain, strategy: StrategyKind) -> Settings {
     let mut s = Settings {
         strategy,
-        model: Some(Box::new(pt.clone())),
         pecms: PecmsParams::default(),
         ..Settings::default()
     };
-    s.config.reward.q_lhv_j_per_kg = pt.params.fuel_lhv;
+    closed_loop::for_plant(&mut s, &pt.params, Some(pt.clone()));
     s
 }
 
