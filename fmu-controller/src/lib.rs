@@ -13,9 +13,10 @@
 //! max(1/n, alpha) and `epsilon` the exploration rate of iteration 1 (it then decays).
 #![allow(non_snake_case)] // the library is named after the modelIdentifier, as FMI requires
 
+use hevsim_control::closed_loop;
 use hevsim_control::{
     AecmsParams, AlphaSchedule, Controller, EpisodeSummary, LearningMode, Observation, PecmsParams,
-    QConfig, Settings, Strategy, WarmStart,
+    QConfig, Settings, StrategyKind, WarmStart,
 };
 use hevsim_fmi2::{
     export_fmu, Causality, InstantiateContext, Logger, Model, ModelDescription, Start, StepError,
@@ -153,7 +154,7 @@ impl ControllerFmu {
     fn settings(&self) -> Result<Settings, String> {
         let p = &self.p;
         let x = &p.reals;
-        let strategy: Strategy = p.strategy.parse().map_err(|e| format!("{e}"))?;
+        let strategy: StrategyKind = p.strategy.parse().map_err(|e| format!("{e}"))?;
         let warm_start: WarmStart = p.warm_start.parse().map_err(|e| format!("{e}"))?;
         let learning: LearningMode = p.learning.parse().map_err(|e| format!("{e}"))?;
         let mut config = QConfig::named(&p.learning_config).map_err(|e| format!("{e}"))?;
@@ -182,9 +183,8 @@ impl ControllerFmu {
         if set(vr::ETA_CHG) {
             config.reward.eta_chg = x.eta_chg;
         }
-        config.reward.q_lhv_j_per_kg = self.powertrain.fuel_lhv;
         let needs_model = strategy.needs_model() || warm_start == WarmStart::Ecms;
-        let model: Option<Box<dyn hevsim_control::PowertrainModel + Send>> = if needs_model {
+        let model = if needs_model {
             let dir = if p.maps_dir.is_empty() {
                 self.resources.clone().ok_or(
                     "ECMS needs the component maps: fmuResourceLocation is not a file: URI and maps_dir is empty",
@@ -194,14 +194,14 @@ impl ControllerFmu {
             };
             let maps = Maps::cached_from_dir(&dir).map_err(|e| format!("ECMS model: {e}"))?;
             // Only the powertrain constants of `self.powertrain` are settable here; the rest keep the defaults.
-            Some(Box::new(
+            Some(
                 Powertrain::try_new(self.powertrain.clone(), maps)
                     .map_err(|e| format!("ECMS model: {e}"))?,
-            ))
+            )
         } else {
             None
         };
-        Ok(Settings {
+        let mut settings = Settings {
             strategy,
             warm_start,
             learning,
@@ -209,7 +209,6 @@ impl ControllerFmu {
             seed: p.seed as u64,
             qtable_path: (!p.qtable_path.is_empty()).then(|| PathBuf::from(&p.qtable_path)),
             qtable_sync: p.qtable_sync,
-            model,
             ecms_electric_candidate: p.ecms_electric_candidate,
             aecms: AecmsParams {
                 soc_target: x.aecms.soc_target,
@@ -226,7 +225,10 @@ impl ControllerFmu {
                 demand_max_nm: x.pecms.demand_max,
             },
             ..Settings::default()
-        })
+        };
+        // The reward's heating value and the ECMS model are the plant's (its powertrain constants as set here).
+        closed_loop::for_plant(&mut settings, &self.powertrain, model);
+        Ok(settings)
     }
 
     fn string_field(&mut self, r: u32) -> Option<&mut String> {
@@ -476,6 +478,32 @@ mod tests {
         ControllerFmu::instantiate(&ctx, &log).unwrap()
     }
 
+    /// The variable table's descriptions of `run_kind` and `strategy` name what the one run-kind table and the
+    /// strategy registry hold: every code with its kind, every strategy name, and nothing beyond.
+    #[test]
+    fn descriptions_follow_the_run_kind_table_and_the_registry() {
+        use hevsim_control::{RunKind, REGISTRY};
+        let md = &hevsim_model_description::controller::DESCRIPTION;
+        let run_kind = md.by_name("run_kind").unwrap().description;
+        for k in RunKind::ALL {
+            assert!(
+                run_kind.contains(&format!("{} ", k.code())),
+                "{k}: {run_kind}"
+            );
+        }
+        let n = RunKind::ALL.len() as i32;
+        assert!(!run_kind.contains(&format!("{n} ")), "{run_kind}");
+        let strategy = md.by_name("strategy").unwrap().description;
+        for e in &REGISTRY {
+            assert!(strategy.contains(e.name), "{}: {strategy}", e.name);
+        }
+        let default = Settings::default().strategy.as_str();
+        assert!(
+            matches!(md.by_name("strategy").unwrap().start, hevsim_fmi2::variables::Start::String(s) if s == default),
+            "the start value of strategy is not {default}"
+        );
+    }
+
     #[test]
     fn start_values_do_not_override_the_named_configuration() {
         let mut m = fmu();
@@ -548,7 +576,7 @@ mod tests {
         )
         .unwrap();
         let st = m.settings().unwrap();
-        assert_eq!(st.strategy, Strategy::Pecms);
+        assert_eq!(st.strategy, StrategyKind::Pecms);
         assert!(st.model.is_some(), "pecms gets the powertrain model");
         assert_eq!(
             st.pecms,

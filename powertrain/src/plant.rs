@@ -121,129 +121,6 @@ pub struct PlantState {
     pub outputs: PlantOutputs,
 }
 
-const STATE_MAGIC: &[u8; 8] = b"HEVPST01";
-const STATE_VALUES: usize = 36;
-
-impl PlantState {
-    fn values(&self) -> [f64; STATE_VALUES] {
-        let (l, o) = (&self.ledger, &self.outputs);
-        [
-            self.time,
-            self.vehicle.speed,
-            self.vehicle.distance,
-            self.soc,
-            self.gear as f64,
-            self.driver.integral,
-            self.driver.prev_error.is_some() as u8 as f64,
-            self.driver.prev_error.unwrap_or(0.0),
-            self.fuel_mass,
-            l.fuel,
-            l.engine_loss,
-            l.clutch_slip,
-            l.transmission_loss,
-            l.battery_chemical,
-            l.battery_resistive,
-            l.em_loss,
-            l.em_gear_loss,
-            l.aero,
-            l.rolling,
-            l.grade,
-            l.friction_brake,
-            l.kinetic,
-            o.vehicle_speed,
-            o.torque_demand,
-            o.soc,
-            o.fuel_rate,
-            o.battery_power,
-            o.engine_torque,
-            o.engine_speed,
-            o.em_torque,
-            o.em_speed,
-            o.gear as f64,
-            o.fuel_mass,
-            o.distance,
-            0.0,
-            0.0,
-        ]
-    }
-
-    /// Compact, exact (bit-for-bit) encoding for FMU state serialization: an 8-byte tag then 36 little-endian f64.
-    pub fn to_bytes(&self) -> Vec<u8> {
-        let mut b = Vec::with_capacity(8 + 8 * STATE_VALUES);
-        b.extend_from_slice(STATE_MAGIC);
-        for v in self.values() {
-            b.extend_from_slice(&v.to_le_bytes());
-        }
-        b
-    }
-
-    /// Inverse of [`PlantState::to_bytes`]; rejects data of another length or version.
-    pub fn from_bytes(b: &[u8]) -> Result<PlantState, StepError> {
-        if b.len() != 8 + 8 * STATE_VALUES || &b[..8] != STATE_MAGIC {
-            return Err(StepError(format!(
-                "not a HevPlant state ({} bytes, expected {} starting with {:?})",
-                b.len(),
-                8 + 8 * STATE_VALUES,
-                std::str::from_utf8(STATE_MAGIC).unwrap_or("")
-            )));
-        }
-        let mut v = [0.0; STATE_VALUES];
-        for (i, c) in b[8..].chunks_exact(8).enumerate() {
-            v[i] = f64::from_le_bytes(c.try_into().expect("8-byte chunk"));
-        }
-        let gear = |x: f64| -> Result<u8, StepError> {
-            if (1.0..=4.0).contains(&x) && x.fract() == 0.0 {
-                Ok(x as u8)
-            } else {
-                Err(StepError(format!("state holds an invalid gear {x}")))
-            }
-        };
-        Ok(PlantState {
-            time: v[0],
-            vehicle: VehicleState {
-                speed: v[1],
-                distance: v[2],
-            },
-            soc: v[3],
-            gear: gear(v[4])?,
-            driver: DriverState {
-                integral: v[5],
-                prev_error: (v[6] != 0.0).then_some(v[7]),
-            },
-            fuel_mass: v[8],
-            ledger: EnergyLedger {
-                fuel: v[9],
-                engine_loss: v[10],
-                clutch_slip: v[11],
-                transmission_loss: v[12],
-                battery_chemical: v[13],
-                battery_resistive: v[14],
-                em_loss: v[15],
-                em_gear_loss: v[16],
-                aero: v[17],
-                rolling: v[18],
-                grade: v[19],
-                friction_brake: v[20],
-                kinetic: v[21],
-            },
-            outputs: PlantOutputs {
-                vehicle_speed: v[22],
-                torque_demand: v[23],
-                soc: v[24],
-                fuel_rate: v[25],
-                battery_power: v[26],
-                engine_torque: v[27],
-                engine_speed: v[28],
-                em_torque: v[29],
-                em_speed: v[30],
-                gear: gear(v[31])? as i32,
-                fuel_mass: v[32],
-                distance: v[33],
-            },
-        })
-    }
-}
-
 /// A `step` call the plant refuses.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StepError(pub String);
@@ -265,7 +142,8 @@ pub struct Plant {
     deferred: Deferred,
     /// Where the last sub-step's map lookups landed (speed only, not state: results do not depend on them).
     hints: CellHints,
-    /// Integrate the [`EnergyLedger`] (a seventh of a sub-step's cost; nothing else depends on it).
+    /// Integrate the [`EnergyLedger`]. Nothing else depends on it, so a caller that does not read it (the FMU)
+    /// switches it off and saves its share of every sub-step.
     keep_ledger: bool,
 }
 
