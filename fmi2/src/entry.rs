@@ -10,7 +10,6 @@ use crate::variables::{SetPhase, Var, VarType};
 use std::ffi::{CStr, CString};
 use std::os::raw::c_void;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::path::PathBuf;
 
 const INSTANCE_MAGIC: u64 = 0x4845_5653_494d_4932; // "HEVSIMI2"
 const SNAPSHOT_MAGIC: u64 = 0x4845_5653_494d_5332; // "HEVSIMS2"
@@ -175,27 +174,7 @@ unsafe fn c_str<'a>(p: fmi2String) -> Option<&'a str> {
     }
 }
 
-/// `file:///a/b%20c` or `file:/a/b` to a path.
-pub fn resource_path(uri: &str) -> Option<PathBuf> {
-    let rest = uri
-        .strip_prefix("file://")
-        .or_else(|| uri.strip_prefix("file:"))?;
-    let rest = rest.strip_prefix("localhost").unwrap_or(rest);
-    let bytes = rest.as_bytes();
-    let mut out = Vec::with_capacity(bytes.len());
-    let mut i = 0;
-    while i < bytes.len() {
-        if bytes[i] == b'%' && i + 3 <= bytes.len() {
-            let hex = std::str::from_utf8(&bytes[i + 1..i + 3]).ok()?;
-            out.push(u8::from_str_radix(hex, 16).ok()?);
-            i += 3;
-        } else {
-            out.push(bytes[i]);
-            i += 1;
-        }
-    }
-    Some(PathBuf::from(String::from_utf8(out).ok()?))
-}
+pub use crate::resource_uri::{resource_path, resource_path_on};
 
 /// # Safety
 /// Called by the importer through `fmi2Instantiate` with the arguments the FMI 2.0 standard prescribes.

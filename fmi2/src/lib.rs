@@ -9,6 +9,7 @@ mod export;
 pub mod ffi;
 pub mod logger;
 pub mod model;
+mod resource_uri;
 pub mod units;
 pub mod variables;
 pub mod xml;

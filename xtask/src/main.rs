@@ -1,19 +1,27 @@
 //! Project tasks.
 //!
-//! - `cargo xtask fmus [--debug]`: builds the FMU cdylibs and writes target/fmu/<modelIdentifier>.fmu, each with
-//!   binaries/linux64/<modelIdentifier>.so, the modelDescription.xml generated from its variable table, and
-//!   resources/ (the component maps with their provenance).
+//! - `cargo xtask fmus [--debug] [--platform linux64|win64]`: builds the FMU cdylibs and writes
+//!   target/fmu/<modelIdentifier>.fmu, each with binaries/linux64/<modelIdentifier>.so and
+//!   binaries/win64/<modelIdentifier>.dll, the modelDescription.xml generated from its variable table, and
+//!   resources/ (the component maps with their provenance). The Windows DLLs are cross-compiled for
+//!   `x86_64-pc-windows-gnu` with mingw-w64 (see `platform.rs`); by default they are built when that toolchain is
+//!   present and left out, with a note saying how to install it, when it is not. `--platform` builds one only.
 //! - `cargo xtask reproduce [ARGS]`: the main job: builds the FMUs and the master, then runs
 //!   `hevsim reproduce ARGS` (the paper's experiments; defaults inside the binary).
 //! - `cargo xtask test`: every test. Creates the Python environment the FMU tests need (.venv, from
 //!   tests/python/requirements.txt) if it is missing or stale, builds the FMUs, runs `cargo test --workspace
 //!   --release`, the conformance suite's argument, state-machine, FMU-state and random call-sequence tests under
-//!   valgrind, then the pytest harness in tests/python against target/fmu.
+//!   valgrind, the same suites and a UDDS episode built for Windows and run under Wine against the win64 DLLs,
+//!   then the pytest harness in tests/python against target/fmu. It installs what the Windows part needs when it
+//!   is missing (`platform::ensure_windows_toolchain`), so no test is skipped.
 
 use hevsim_fmi2::ModelDescription;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
+
+mod platform;
+use platform::{Platform, Platforms};
 
 struct FmuSpec {
     package: &'static str,
@@ -49,7 +57,7 @@ fn target_dir() -> PathBuf {
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.first().map(String::as_str) {
-        Some("fmus") => match build_fmus(args.iter().any(|a| a == "--debug")) {
+        Some("fmus") => match fmus_args(&args[1..]).and_then(|(debug, p)| build_fmus(debug, p)) {
             Ok(paths) => {
                 for p in paths {
                     println!("{}", p.display());
@@ -86,31 +94,64 @@ fn main() -> ExitCode {
             }
         },
         _ => {
-            eprintln!("usage: cargo xtask fmus [--debug] | reproduce [hevsim reproduce args] | test [pytest args] | venv");
+            eprintln!("usage: cargo xtask fmus [--debug] [--platform linux64|win64] | reproduce [hevsim reproduce args] | test [pytest args] | venv");
             ExitCode::FAILURE
         }
     }
 }
 
-fn build_fmus(debug: bool) -> Result<Vec<PathBuf>, String> {
+/// `--debug` and `--platform NAME` of `cargo xtask fmus`.
+fn fmus_args(args: &[String]) -> Result<(bool, Platforms), String> {
+    let mut debug = false;
+    let mut platforms = Platforms::Available;
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--debug" => debug = true,
+            "--platform" => {
+                let name = it
+                    .next()
+                    .ok_or("--platform needs a value: linux64 or win64")?;
+                platforms = Platforms::Only(Platform::parse(name)?);
+            }
+            other => {
+                return Err(format!(
+                    "unknown argument {other:?}: expected --debug or --platform linux64|win64"
+                ))
+            }
+        }
+    }
+    Ok((debug, platforms))
+}
+
+fn build_fmus(debug: bool, platforms: Platforms) -> Result<Vec<PathBuf>, String> {
     let specs = fmus();
     for s in &specs {
         s.description
             .validate()
             .map_err(|e| format!("{}: variable table: {e}", s.description.model_identifier))?;
     }
+    let chosen = platforms.resolve()?;
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let mut cmd = Command::new(cargo);
-    cmd.arg("build").current_dir(root());
-    if !debug {
-        cmd.arg("--release");
-    }
-    for s in &specs {
-        cmd.args(["-p", s.package]);
-    }
-    let status = cmd.status().map_err(|e| format!("cannot run cargo: {e}"))?;
-    if !status.success() {
-        return Err(format!("cargo build failed ({status})"));
+    for platform in &chosen {
+        let mut cmd = Command::new(&cargo);
+        cmd.arg("build").current_dir(root());
+        if !debug {
+            cmd.arg("--release");
+        }
+        if let Some(triple) = platform.cross_target() {
+            cmd.args(["--target", triple]);
+        }
+        for s in &specs {
+            cmd.args(["-p", s.package]);
+        }
+        let status = cmd.status().map_err(|e| format!("cannot run cargo: {e}"))?;
+        if !status.success() {
+            return Err(format!(
+                "cargo build for {} failed ({status})",
+                platform.name()
+            ));
+        }
     }
     let profile = if debug { "debug" } else { "release" };
     let out_dir = target_dir().join("fmu");
@@ -118,17 +159,33 @@ fn build_fmus(debug: bool) -> Result<Vec<PathBuf>, String> {
     let mut written = Vec::new();
     for s in &specs {
         let id = s.description.model_identifier;
-        let so = target_dir().join(profile).join(format!("lib{id}.so"));
+        let binaries: Vec<(String, PathBuf)> = chosen
+            .iter()
+            .map(|p| {
+                (
+                    p.binary_in_fmu(id),
+                    p.built_binary(&target_dir(), profile, id),
+                )
+            })
+            .collect();
         let fmu = out_dir.join(format!("{id}.fmu"));
-        package(s.description, &so, &fmu)?;
+        package(s.description, &binaries, &fmu)?;
         written.push(fmu);
     }
+    let names: Vec<&str> = chosen.iter().map(|p| p.name()).collect();
+    eprintln!(
+        "xtask fmus: binaries for {} in each FMU",
+        names.join(" and ")
+    );
     Ok(written)
 }
 
-fn package(md: &ModelDescription, so: &Path, fmu: &Path) -> Result<(), String> {
-    let id = md.model_identifier;
-    let binary = std::fs::read(so).map_err(|e| format!("{}: {e}", so.display()))?;
+/// Writes the FMU archive: modelDescription.xml, each `(name in the archive, built file)` binary, and resources/.
+fn package(
+    md: &ModelDescription,
+    binaries: &[(String, PathBuf)],
+    fmu: &Path,
+) -> Result<(), String> {
     let tmp = fmu.with_extension("fmu.tmp");
     let file = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
     let mut zip = zip::ZipWriter::new(file);
@@ -142,7 +199,10 @@ fn package(md: &ModelDescription, so: &Path, fmu: &Path) -> Result<(), String> {
         zip.write_all(bytes).map_err(|e| format!("{name}: {e}"))
     };
     add("modelDescription.xml", md.xml().as_bytes(), 0o644)?;
-    add(&format!("binaries/linux64/{id}.so"), &binary, 0o755)?;
+    for (name, built) in binaries {
+        let binary = std::fs::read(built).map_err(|e| format!("{}: {e}", built.display()))?;
+        add(name, &binary, 0o755)?;
+    }
     let maps = root().join("data/maps");
     let mut entries: Vec<_> = std::fs::read_dir(&maps)
         .map_err(|e| format!("{}: {e}", maps.display()))?
@@ -208,7 +268,8 @@ fn python_env() -> Result<PathBuf, String> {
 
 fn run_tests(pytest_args: &[String]) -> Result<(), String> {
     let py = python_env()?;
-    build_fmus(false)?;
+    platform::ensure_windows_toolchain()?;
+    build_fmus(false, Platforms::All)?;
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     // HEVSIM_PYTHON: the interpreter whose libpython the master loads for pythonfmu FMUs, and that builds them.
     run(Command::new(&cargo)
@@ -225,6 +286,24 @@ fn run_tests(pytest_args: &[String]) -> Result<(), String> {
         ])
         .env("HEVSIM_FMU_DIR", target_dir().join("fmu"))
         .current_dir(root()))?;
+    // The same suites and the UDDS episode (compared with the linux64 episode `cargo test` just recorded), built
+    // for Windows and run under Wine against the win64 DLLs.
+    run(Command::new(&cargo)
+        .args([
+            "test",
+            "--release",
+            "--no-fail-fast",
+            "-p",
+            "hevsim-conformance",
+        ])
+        .args(["--target", platform::WINDOWS_TARGET])
+        .args(platform::WINE_SUITES.iter().flat_map(|t| ["--test", t]))
+        .env(
+            platform::WINE_RUNNER_VAR,
+            root().join(platform::WINE_RUNNER),
+        )
+        .env("HEVSIM_FMU_DIR", target_dir().join("fmu"))
+        .current_dir(root()))?;
     run(Command::new(&py)
         .args(["-m", "pytest", "-q", "tests/python"])
         .args(pytest_args)
@@ -235,7 +314,7 @@ fn run_tests(pytest_args: &[String]) -> Result<(), String> {
 }
 
 fn reproduce(args: &[String]) -> Result<(), String> {
-    build_fmus(false)?;
+    build_fmus(false, Platforms::Available)?;
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     run(Command::new(&cargo)
         .args(["build", "--release", "-p", "hevsim"])

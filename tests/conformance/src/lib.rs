@@ -233,11 +233,20 @@ fn register_cleanup(dir: PathBuf) {
     EXTRACTED.lock().unwrap().push(dir);
 }
 
-/// `file://` URI of an absolute path, percent-encoding everything but unreserved characters and `/`.
+/// `file://` URI of an absolute path, percent-encoding everything but unreserved characters and `/`. On Windows
+/// the URI is `file:///C:/...` (separators as slashes), as FMI importers there write it.
 pub fn file_uri(path: &Path) -> String {
-    use std::os::unix::ffi::OsStrExt;
     let mut uri = String::from("file://");
-    for &b in path.as_os_str().as_bytes() {
+    #[cfg(unix)]
+    let bytes = {
+        use std::os::unix::ffi::OsStrExt;
+        path.as_os_str().as_bytes().to_vec()
+    };
+    #[cfg(windows)]
+    let bytes = format!("/{}", path.to_str().expect("a UTF-8 path"))
+        .replace('\\', "/")
+        .into_bytes();
+    for &b in &bytes {
         if b.is_ascii_alphanumeric() || b"-._~/".contains(&b) {
             uri.push(b as char);
         } else {
@@ -245,6 +254,15 @@ pub fn file_uri(path: &Path) -> String {
         }
     }
     uri
+}
+
+/// The FMI 2.0 platform folder and file name of a model identifier's binary for the platform of this build.
+pub fn binary_in_fmu(id: &str) -> String {
+    if cfg!(windows) {
+        format!("binaries/win64/{id}.dll")
+    } else {
+        format!("binaries/linux64/{id}.so")
+    }
 }
 
 fn attribute<'a>(xml: &'a str, name: &str) -> Option<&'a str> {
@@ -269,7 +287,8 @@ fn load(kind: Kind) -> Fmu {
     let mut zip = zip::ZipArchive::new(file)
         .unwrap_or_else(|e| panic!("{}: not a zip archive: {e}", path.display()));
     let out = tempfile::Builder::new()
-        .prefix(&format!("hevsim-conformance-{}-", kind.id()))
+        // A space and a non-ASCII letter in the path, so that every test exercises their escaping in the URI.
+        .prefix(&format!("hevsim conformance é-{}-", kind.id()))
         .tempdir()
         .expect("temporary folder")
         .keep();
@@ -289,7 +308,7 @@ fn load(kind: Kind) -> Fmu {
             path.display()
         );
     }
-    let so = out.join(format!("binaries/linux64/{}.so", kind.id()));
+    let so = out.join(binary_in_fmu(kind.id()));
     let lib = unsafe { libloading::Library::new(&so) }
         .unwrap_or_else(|e| panic!("cannot load {}: {e}", so.display()));
     let api = unsafe { Api::load(&lib) }.unwrap_or_else(|e| panic!("{}: {e}", so.display()));

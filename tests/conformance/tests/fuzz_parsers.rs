@@ -5,6 +5,9 @@
 //! panic; bad input is an `Err`; whatever is accepted satisfies the parser's documented guarantees.
 //!
 //! Bounded by `PROPTEST_CASES` (default 256; the archive tests use a quarter of it).
+//!
+//! Unix only: the master is built for Unix only.
+#![cfg(unix)]
 
 use hevsim::fmi::archive::{safe_components, ExtractLimits, ExtractedFmu};
 use hevsim::ModelDescription;
