@@ -748,7 +748,8 @@ pub fn check_writable(path: &Path) -> Result<(), ControlError> {
 /// Put `tmp` in place of `path`, atomically, for a file that is not fsynced. A rename over an existing file makes
 /// ext4 (`auto_da_alloc`) start writing the new file out at once, which costs about 0.1 ms per save; swapping the two
 /// names (`RENAME_EXCHANGE`: `path` is the old file or the new one at every instant) and removing the old one does
-/// not. Falls back to a rename where the swap is not available (no old file yet, another file system or system).
+/// not. Falls back to a rename where the swap is not available (no old file yet, another file system or system,
+/// Windows).
 fn replace_unsynced(tmp: &Path, path: &Path) -> std::io::Result<()> {
     #[cfg(target_os = "linux")]
     {
@@ -782,6 +783,16 @@ fn replace_unsynced(tmp: &Path, path: &Path) -> std::io::Result<()> {
 /// Write `bytes` to `path` through a temporary file + fsync + rename + directory fsync (without the fsyncs when
 /// `sync` is false). `crash_after = Some(n)` (tests only) stops after writing n bytes of the temporary file, as a
 /// crash would, and returns an error.
+///
+/// The replacement is the atomic one each platform offers. On Linux: `rename(2)` over the existing file after the
+/// fsync, the standard atomic replace (or the swap of `replace_unsynced` when not syncing). On Windows,
+/// `std::fs::rename` already is the platform's replace: it renames the open temporary file with
+/// `SetFileInformationByHandle(FileRenameInfoEx)` and `FILE_RENAME_FLAG_REPLACE_IF_EXISTS |
+/// FILE_RENAME_FLAG_POSIX_SEMANTICS`, falling back to `MoveFileExW(MOVEFILE_REPLACE_EXISTING)` where the file
+/// system lacks that call; both replace the target in one step. `MOVEFILE_WRITE_THROUGH` would add nothing: it
+/// only waits for a move done as copy and delete between volumes, and the temporary file is in the target's
+/// directory. A Windows directory cannot be opened and flushed as a file, so the directory fsync is Unix only
+/// (NTFS journals the rename).
 pub(crate) fn write_atomic(
     path: &Path,
     bytes: &[u8],
