@@ -144,7 +144,8 @@ fn windows_toolchain_missing() -> Option<String> {
     if !on_path(MINGW_GCC) {
         missing.push(format!("the mingw-w64 linker {MINGW_GCC}"));
     }
-    (!missing.is_empty()).then(|| format!("{} not installed", missing.join(" and ")))
+    let verb = if missing.len() > 1 { "are" } else { "is" };
+    (!missing.is_empty()).then(|| format!("{} {verb} not installed", missing.join(" and ")))
 }
 
 fn wine_installed() -> bool {
