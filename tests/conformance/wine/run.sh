@@ -5,9 +5,10 @@
 #       cargo test --release -p hevsim-conformance --target x86_64-pc-windows-gnu --test arguments
 #
 # (`cargo xtask test` sets it). The Wine prefix lives in the target directory ($CARGO_TARGET_DIR, else target/),
-# as target/wine/prefix, created on first use (`wineboot`, a few seconds) and quiet (WINEDEBUG=-all). The
-# test-only bcryptprimitives.dll stand-in (bcryptprimitives.c: Debian's Wine 8 lacks it) is built there with
-# mingw-w64 and found through WINEPATH; it is never copied next to an FMU's binaries.
+# as target/wine/prefix, created on first use (`wineboot`, about 5 s, its notes in target/wine/wineboot.log) and
+# quiet (WINEDEBUG=-all; no Mono or Gecko installation, no menu entries). The test-only bcryptprimitives.dll
+# stand-in (bcryptprimitives.c: Debian's Wine 8 lacks it) is built there with mingw-w64 and found through WINEPATH;
+# it is never copied next to an FMU's binaries.
 #
 # Needs wine64 and gcc-mingw-w64-x86-64 (Debian: apt-get install wine64 gcc-mingw-w64-x86-64).
 set -euo pipefail
@@ -33,6 +34,14 @@ fi
 export WINEPREFIX="$wine_dir/prefix"
 export WINEDEBUG=-all
 export WINEDLLOVERRIDES="mscoree,mshtml=;winemenubuilder.exe=d"
+if [ ! -f "$WINEPREFIX/system.reg" ]; then
+    # First use: create the prefix now, its notes to a log rather than into the test output.
+    "$wine" wineboot.exe --init >"$wine_dir/wineboot.log" 2>&1 || {
+        cat "$wine_dir/wineboot.log" >&2
+        echo "wine/run.sh: cannot create the Wine prefix $WINEPREFIX" >&2
+        exit 2
+    }
+fi
 # Wine maps the Unix root to drive Z:.
 export WINEPATH="Z:${wine_dir//\//\\}\\stand-in"
 exec "$wine" "$@"
