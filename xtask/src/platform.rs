@@ -16,13 +16,15 @@ const MINGW_GCC: &str = "x86_64-w64-mingw32-gcc";
 /// Cargo's runner variable for that target, and the script that runs the Windows test binaries under Wine.
 pub const WINE_RUNNER_VAR: &str = "CARGO_TARGET_X86_64_PC_WINDOWS_GNU_RUNNER";
 pub const WINE_RUNNER: &str = "tests/conformance/wine/run.sh";
-/// The conformance test files run under Wine: the suites that call the FMUs as a hostile importer would, and one
-/// UDDS episode of both FMUs compared with the linux64 one.
-pub const WINE_SUITES: [&str; 5] = [
+/// The conformance test files run under Wine: the suites that call the FMUs as a hostile importer would, instances
+/// in several threads, and UDDS runs of both FMUs compared with the linux64 ones. (fuzz_parsers tests the master's
+/// parsers, which are built for Unix only; win64_binaries reads the DLLs on the build machine.)
+pub const WINE_SUITES: [&str; 6] = [
     "arguments",
     "state_machine",
     "fmu_state",
     "fuzz_calls",
+    "threads",
     "udds_episode",
 ];
 /// How to install the Windows toolchain, for the messages.
