@@ -11,9 +11,9 @@
 //! - `cargo xtask test`: every test. Creates the Python environment the FMU tests need (.venv, from
 //!   tests/python/requirements.txt) if it is missing or stale, builds the FMUs, runs `cargo test --workspace
 //!   --release`, the conformance suite's argument, state-machine, FMU-state and random call-sequence tests under
-//!   valgrind, the same suites, the thread suite and UDDS runs built for Windows and run under Wine against the win64 DLLs,
-//!   then the pytest harness in tests/python against target/fmu. It installs what the Windows part needs when it
-//!   is missing (`platform::ensure_windows_toolchain`), so no test is skipped.
+//!   valgrind, the same suites, the thread suite and UDDS runs built for Windows and run under Wine against the
+//!   win64 DLLs (`platform::WINE_SUITES`), then the pytest harness in tests/python against target/fmu. It installs
+//!   what the Windows part needs when it is missing (`platform::ensure_windows_toolchain`), so no test is skipped.
 
 use hevsim_fmi2::ModelDescription;
 use std::io::Write;
