@@ -14,6 +14,11 @@
 //! - `fuzz_calls.rs`: proptest over random call sequences of both FMUs.
 //! - `fuzz_parsers.rs`: proptest over the cycle CSV, Q-table JSON, modelDescription.xml and `.fmu` parsers.
 //! - `threads.rs`: concurrent instances equal sequential runs bit for bit.
+//! - `udds_episode.rs`: learning runs over UDDS, the same on linux64 and win64.
+//! - `win64_binaries.rs`: the win64 DLLs' export and import tables (read on the build machine).
+//!
+//! Built for `x86_64-pc-windows-gnu`, the suites load `binaries/win64/*.dll` instead of `binaries/linux64/*.so`;
+//! `wine/run.sh` runs them under Wine (`cargo xtask test` does, see its `platform::WINE_SUITES`).
 //!
 //! The proptest files use a fixed seed and `PROPTEST_CASES` (default 256) cases; set `PROPTEST_RNG_SEED` and
 //! `PROPTEST_CASES` to explore further. `valgrind.sh` runs test files under valgrind's memcheck (by default the
