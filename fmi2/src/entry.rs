@@ -214,6 +214,13 @@ pub unsafe fn instantiate<M: Model>(
             }
             _ => {}
         }
+        // A location in a Windows code page rather than UTF-8 would otherwise read as no location at all.
+        if !resource_location.is_null() && c_str(resource_location).is_none() {
+            return Err(format!(
+                "fmuResourceLocation {:?} is not UTF-8; a file: URI writes other bytes as %XX escapes",
+                CStr::from_ptr(resource_location).to_string_lossy()
+            ));
+        }
         let loc = c_str(resource_location).map(str::to_owned);
         let ctx = InstantiateContext {
             instance_name: name.to_owned(),

@@ -815,6 +815,27 @@ fn instantiate_refuses_bad_arguments_with_null_and_a_message() {
             ),
         }
     }
+    // A location that is not UTF-8 (e.g. in a Windows code page) is refused by both, with the reason.
+    for fmu in both() {
+        let args = InstantiateArgs {
+            resource_location: Some(
+                CString::new(b"file:///C:/caf\xE9/resources".to_vec()).unwrap(),
+            ),
+            ..InstantiateArgs::valid(fmu, false)
+        };
+        match Instance::with(fmu, &args) {
+            Ok(_) => panic!(
+                "{}: a non-UTF-8 fmuResourceLocation was accepted",
+                fmu.kind.id()
+            ),
+            Err(msgs) => assert!(
+                msgs.iter()
+                    .any(|m| m.status == fmi2Error && m.text.contains("is not UTF-8")),
+                "{}: {msgs:?}",
+                fmu.kind.id()
+            ),
+        }
+    }
     // The controller needs no resources unless ECMS runs: then fmi2ExitInitializationMode says why it cannot.
     let c = Instance::with(
         controller(),
