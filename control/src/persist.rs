@@ -1246,8 +1246,14 @@ mod tests {
         // missing directory
         let p = d.join("no-such-dir").join("q.json");
         let msg = save(&p, &st).unwrap_err().to_string();
+        // ENOENT on Unix, ERROR_PATH_NOT_FOUND on Windows.
+        let not_found = if cfg!(windows) {
+            "os error 3"
+        } else {
+            "os error 2"
+        };
         assert!(
-            msg.contains("no-such-dir") && msg.contains("os error 2"),
+            msg.contains("no-such-dir") && msg.contains(not_found),
             "{msg}"
         );
         let msg = check_writable(&p).unwrap_err().to_string();

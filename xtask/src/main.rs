@@ -12,8 +12,9 @@
 //!   tests/python/requirements.txt) if it is missing or stale, builds the FMUs, runs `cargo test --workspace
 //!   --release`, the conformance suite's argument, state-machine, FMU-state and random call-sequence tests under
 //!   valgrind, the same suites, the thread suite and UDDS runs built for Windows and run under Wine against the
-//!   win64 DLLs (`platform::WINE_SUITES`), then the pytest harness in tests/python against target/fmu. It installs
-//!   what the Windows part needs when it is missing (`platform::ensure_windows_toolchain`), so no test is skipped.
+//!   win64 DLLs (`platform::WINE_SUITES`; also the Q-table file's unit tests, `platform::WINE_UNIT_TESTS`), then
+//!   the pytest harness in tests/python against target/fmu. It installs what the Windows part needs when it is
+//!   missing (`platform::ensure_windows_toolchain`), so no test is skipped.
 
 use hevsim_fmi2::ModelDescription;
 use std::io::Write;
@@ -303,6 +304,15 @@ fn run_tests(pytest_args: &[String]) -> Result<(), String> {
             root().join(platform::WINE_RUNNER),
         )
         .env("HEVSIM_FMU_DIR", target_dir().join("fmu"))
+        .current_dir(root()))?;
+    run(Command::new(&cargo)
+        .args(["test", "--release", "--no-fail-fast", "--lib"])
+        .args(["--target", platform::WINDOWS_TARGET])
+        .args(platform::WINE_UNIT_TESTS.iter().flat_map(|p| ["-p", p]))
+        .env(
+            platform::WINE_RUNNER_VAR,
+            root().join(platform::WINE_RUNNER),
+        )
         .current_dir(root()))?;
     run(Command::new(&py)
         .args(["-m", "pytest", "-q", "tests/python"])

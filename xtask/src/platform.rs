@@ -27,6 +27,8 @@ pub const WINE_SUITES: [&str; 6] = [
     "threads",
     "udds_episode",
 ];
+/// Crates whose unit tests also run under Wine: the Q-table file (atomic replacement, Windows paths and errors).
+pub const WINE_UNIT_TESTS: [&str; 1] = ["hevsim-control"];
 /// How to install the Windows toolchain, for the messages.
 const INSTALL: &str =
     "rustup target add x86_64-pc-windows-gnu; apt-get install gcc-mingw-w64-x86-64 (Debian/Ubuntu)";
