@@ -747,10 +747,9 @@ pub fn check_writable(path: &Path) -> Result<(), ControlError> {
 
 /// Put `tmp` in place of `path`, atomically, for a file that is not fsynced. A rename over an existing file makes
 /// ext4 (`auto_da_alloc`) start writing the new file out at once, a disk write per save that an unsynced save is
-/// meant not to wait for (training saves after every run); swapping the two
-/// names (`RENAME_EXCHANGE`: `path` is the old file or the new one at every instant) and removing the old one does
-/// not. Falls back to a rename where the swap is not available (no old file yet, another file system or system,
-/// Windows).
+/// meant not to wait for (training saves after every run); swapping the two names (`RENAME_EXCHANGE`: `path` is
+/// the old file or the new one at every instant) and removing the old one does not. Falls back to a rename where
+/// the swap is not available (no old file yet, another file system or system, Windows).
 fn replace_unsynced(tmp: &Path, path: &Path) -> std::io::Result<()> {
     #[cfg(target_os = "linux")]
     {
