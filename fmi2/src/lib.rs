@@ -8,6 +8,7 @@ pub mod entry;
 mod export;
 pub mod logger;
 pub mod model;
+mod resource_uri;
 pub mod units;
 pub mod variables;
 pub mod xml;
