@@ -17,9 +17,7 @@
 //! A strategy built outside this crate (a test, an experiment) needs no registration:
 //! [`Controller::with_strategy`](crate::Controller::with_strategy) takes it boxed.
 
-mod adaptive_ecms;
-mod ecms_baseline;
-mod predictive_ecms;
+mod ecms_family;
 mod q_learning;
 
 use std::fmt;
@@ -35,9 +33,9 @@ use crate::learning::{LearningState, WarmStart};
 use crate::pecms::{PecmsParams, Prediction};
 use crate::qtable::Transition;
 
-pub use adaptive_ecms::AdaptiveEcmsStrategy;
-pub use ecms_baseline::EcmsStrategy;
-pub use predictive_ecms::PredictiveEcmsStrategy;
+pub use ecms_family::{
+    AdaptiveEcmsStrategy, Chooser, EcmsStrategy, ModelBased, PredictiveEcmsStrategy,
+};
 pub use q_learning::QLearningStrategy;
 
 /// The action a strategy chose for the coming step.
