@@ -176,6 +176,10 @@ fn opt_num(x: Option<f64>) -> String {
 }
 
 /// The file text of a learning state. Errors (the problem, without the path) if a value is not finite.
+///
+/// The layout is written here rather than by serde's pretty printer, which would put every number of a row on a
+/// line of its own: one state per line is what keeps a table readable. Every number and string goes through
+/// serde_json; the loader reads the file with serde (`FileV1`).
 pub fn to_json(state: &LearningState) -> Result<String, String> {
     let c = &state.config;
     let r = &c.reward;
