@@ -1,0 +1,175 @@
+//! Plant parameters by the names of the plant FMU's variable table, with the checks an FMU importer meets: the
+//! variable must be a parameter of HevPlant, of the table's type, within its declared range, and the assembled
+//! vehicle must pass [`PlantParams::validate`]. The messages are the FMU's (`mass: value 0 is outside [1, 1000000]`),
+//! so a setting that fails in the environment fails the same way in `hevsim simulate --set plant.mass=0`.
+
+use hevsim_fmi2::{Causality, Var, VarType};
+use hevsim_model_description::plant::{self as table, DESCRIPTION};
+use hevsim_model_description::powertrain_params as pt;
+use hevsim_powertrain::params::PlantParams;
+
+/// A value given for a parameter, as Python hands it over.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ParamValue {
+    Real(f64),
+    Integer(i64),
+    Text(String),
+}
+
+impl std::fmt::Display for ParamValue {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ParamValue::Real(x) => write!(f, "{x}"),
+            ParamValue::Integer(i) => write!(f, "{i}"),
+            ParamValue::Text(s) => write!(f, "{s:?}"),
+        }
+    }
+}
+
+/// The names of every parameter of the plant, in table order.
+pub fn names() -> Vec<&'static str> {
+    parameters().map(|v| v.name).collect()
+}
+
+fn parameters() -> impl Iterator<Item = &'static Var> {
+    DESCRIPTION
+        .variables
+        .iter()
+        .filter(|v| v.causality == Causality::Parameter)
+}
+
+fn range_text(var: &Var) -> String {
+    format!(
+        "[{}, {}]",
+        var.min.unwrap_or(f64::NEG_INFINITY),
+        var.max.unwrap_or(f64::INFINITY)
+    )
+}
+
+fn outside(var: &Var, x: f64) -> bool {
+    var.min.is_some_and(|lo| x < lo) || var.max.is_some_and(|hi| x > hi)
+}
+
+/// Writes one parameter into `p`. Errors name the parameter and the value.
+pub fn set(p: &mut PlantParams, name: &str, value: &ParamValue) -> Result<(), String> {
+    let Some(var) = parameters().find(|v| v.name == name) else {
+        return Err(format!(
+            "unknown plant parameter {name:?} (= {value}); the parameters are: {}",
+            names().join(", ")
+        ));
+    };
+    match (var.ty, value) {
+        (VarType::Real, ParamValue::Real(_) | ParamValue::Integer(_)) => {
+            let x = match *value {
+                ParamValue::Real(x) => x,
+                ParamValue::Integer(i) => i as f64,
+                ParamValue::Text(_) => unreachable!(),
+            };
+            if !x.is_finite() {
+                return Err(format!("{name}: value {x} is not finite"));
+            }
+            if outside(var, x) {
+                return Err(format!("{name}: value {x} is outside {}", range_text(var)));
+            }
+            table::set_real_param(p, var.vr, x)
+                .ok_or_else(|| format!("internal: parameter {name} has no binding"))
+        }
+        (VarType::Integer, ParamValue::Integer(i)) => {
+            let i = *i;
+            if outside(var, i as f64) || i32::try_from(i).is_err() {
+                return Err(format!("{name}: value {i} is outside {}", range_text(var)));
+            }
+            pt::set_integer(p, var.vr, i as i32)
+                .ok_or_else(|| format!("internal: parameter {name} has no binding"))
+        }
+        (VarType::Integer, ParamValue::Real(x)) if x.fract() == 0.0 && x.is_finite() => {
+            set(p, name, &ParamValue::Integer(*x as i64))
+        }
+        (VarType::String, ParamValue::Text(s)) => pt::set_string(p, var.vr, s)
+            .ok_or_else(|| format!("internal: parameter {name} has no binding"))?,
+        (ty, v) => Err(format!(
+            "{name}: value {v} is not of the parameter's type ({})",
+            ty.xml_name()
+        )),
+    }
+}
+
+/// The default vehicle with `settings` applied in order, then validated as a whole.
+pub fn build(settings: &[(String, ParamValue)]) -> Result<PlantParams, String> {
+    let mut p = PlantParams::default();
+    for (name, value) in settings {
+        set(&mut p, name, value)?;
+    }
+    p.validate().map_err(|e| e.to_string())?;
+    Ok(p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hevsim_powertrain::params::Arbitration;
+
+    fn one(name: &str, v: ParamValue) -> Result<PlantParams, String> {
+        build(&[(name.to_string(), v)])
+    }
+
+    #[test]
+    fn every_table_parameter_is_settable_to_its_start_value() {
+        for var in parameters() {
+            let v = match var.start {
+                hevsim_fmi2::Start::Real(x) => ParamValue::Real(x),
+                hevsim_fmi2::Start::Integer(i) => ParamValue::Integer(i as i64),
+                hevsim_fmi2::Start::String(s) => ParamValue::Text(s.to_string()),
+                other => panic!("{}: start {other:?}", var.name),
+            };
+            assert_eq!(one(var.name, v), Ok(PlantParams::default()), "{}", var.name);
+        }
+        assert!(names().contains(&"mass") && names().contains(&"arbitration"));
+    }
+
+    #[test]
+    fn values_reach_the_vehicle() {
+        let p = build(&[
+            ("mass".into(), ParamValue::Integer(1500)),
+            ("arbitration".into(), ParamValue::Text("follow".into())),
+            ("gear_ratio_2".into(), ParamValue::Real(1.6)),
+            ("cells_series".into(), ParamValue::Real(200.0)),
+        ])
+        .unwrap();
+        assert_eq!(p.mass, 1500.0);
+        assert_eq!(p.arbitration, Arbitration::Follow);
+        assert_eq!(p.gear_ratios[1], 1.6);
+        assert_eq!(p.cells_series, 200);
+    }
+
+    #[test]
+    fn errors_name_the_parameter_and_the_value() {
+        let e = one("mass", ParamValue::Real(0.0)).unwrap_err();
+        assert_eq!(e, "mass: value 0 is outside [1, 1000000]");
+        let e = one("mass", ParamValue::Real(f64::NAN)).unwrap_err();
+        assert_eq!(e, "mass: value NaN is not finite");
+        let e = one("masss", ParamValue::Real(1.0)).unwrap_err();
+        assert!(
+            e.starts_with("unknown plant parameter \"masss\" (= 1)"),
+            "{e}"
+        );
+        let e = one("arbitration", ParamValue::Text("always".into())).unwrap_err();
+        assert_eq!(
+            e,
+            "arbitration: \"always\" is not one of \"hold\", \"follow\""
+        );
+        let e = one("arbitration", ParamValue::Real(1.0)).unwrap_err();
+        assert!(e.contains("arbitration") && e.contains("String"), "{e}");
+        let e = one("cells_series", ParamValue::Real(2.5)).unwrap_err();
+        assert!(e.contains("cells_series") && e.contains("2.5"), "{e}");
+        // in range for the table, inconsistent as a vehicle
+        let e = build(&[
+            ("soc_min".into(), ParamValue::Real(0.8)),
+            ("soc_max".into(), ParamValue::Real(0.5)),
+        ])
+        .unwrap_err();
+        assert!(e.contains("soc"), "{e}");
+        // outputs and inputs are not parameters
+        assert!(one("speed_ref", ParamValue::Real(1.0)).is_err());
+    }
+}
