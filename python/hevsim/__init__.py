@@ -1,0 +1,295 @@
+"""The hevsim hybrid electric vehicle as a Gymnasium environment.
+
+The plant is the project's Rust forward model (the code inside HevPlant.fmu), stepped without FMI: one
+``step`` is one 1 s supervisory decision, the EM torque command held over the step, the driver following the
+drive cycle. ``HevEnv`` is a ``gymnasium.Env``; ``HevVectorEnv`` a ``gymnasium.vector.VectorEnv`` that steps N
+vehicles in one call inside Rust without the GIL. ``Baseline``, ``dp_bound`` and ``charge_balanced`` put the
+project's controllers and the DP bound in one table with any agent.
+
+Observation features (``observation=``, in this order of choice; default the paper controller's inputs):
+
+===============  =====  =================  ==========================================================
+name             unit   bounds             meaning
+===============  =====  =================  ==========================================================
+vehicle_speed    m/s    [0, inf)           speed at the communication point
+torque_demand    N.m    [0, torque_ref]    driver's demand the coming step starts with (0 braking)
+soc              1      [0, 1]             battery state of charge
+acceleration     m/s2   (-inf, inf)        mean over the last step (0 at reset)
+engine_on        1      {0, 1}             the engine burnt fuel during the last step
+gear             1      [1, 4]             gear the coming step starts in
+===============  =====  =================  ==========================================================
+
+Action spaces (``action_space=``): ``"paper"`` (Discrete(20): the paper's EM torques, -100..250 N.m evenly),
+``"learning"`` (Discrete(36): the learning configuration's, -100, -90, ..., 250 N.m) or ``"continuous"``
+(Box of one EM torque in N.m, ``torque_range`` default (-100, 250)). Rewards (``reward=``): ``"paper"`` (eqs.
+26-28: 1 - equivalent fuel in kg per step) or ``"learning"`` (the learning configuration's offset and distance
+credit).
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Callable, Optional, Sequence, Union
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from . import _core
+
+__all__ = [
+    "HevEnv",
+    "HevVectorEnv",
+    "Baseline",
+    "BASELINES",
+    "dp_bound",
+    "charge_balanced",
+    "parameter_names",
+]
+
+DEFAULT_OBSERVATION = ("vehicle_speed", "torque_demand", "soc")
+#: The project's controllers by name (``Baseline(env, name)``).
+BASELINES = ("ecms", "aecms", "pecms", "qlearning")
+
+
+def parameter_names() -> list:
+    """Every plant parameter ``params=`` accepts: the names of the HevPlant FMU's parameters."""
+    return list(_core.parameter_names())
+
+
+def _spaces(s: dict):
+    obs = spaces.Box(
+        low=np.array(s["low"], dtype=np.float64),
+        high=np.array(s["high"], dtype=np.float64),
+        dtype=np.float64,
+    )
+    if s["action_space"] == "continuous":
+        lo, hi = s["torque_range"]
+        act = spaces.Box(low=lo, high=hi, shape=(1,), dtype=np.float64)
+    else:
+        act = spaces.Discrete(len(s["torques"]))
+    return obs, act
+
+
+def _scalar_action(action: Any, continuous: bool) -> float:
+    """The one number of an action; a shape or type that is not one action is a ValueError naming it."""
+    a = np.asarray(action)
+    if a.size != 1:
+        raise ValueError(f"action {action!r}: expected one value, got shape {a.shape}")
+    if a.dtype == np.bool_ or not (np.issubdtype(a.dtype, np.number)):
+        raise ValueError(f"action {action!r}: not a number")
+    return float(a.reshape(()))
+
+
+class HevEnv(gym.Env):
+    """One vehicle along a drive cycle (see the module documentation for spaces and rewards).
+
+    ``cycle``: a built-in name (udds, hwfet, wltc, wltc_class3b) or a ``time_s,speed_mps`` CSV path. ``params``: plant
+    parameters by their FMU names, e.g. ``{"mass": 1500, "arbitration": "follow"}``. ``soc_init_spread``: reset
+    draws the initial SOC uniformly within ``soc_init +- spread`` from the env's seeded generator (0: always
+    ``soc_init``); ``reset(options={"soc_init": x})`` sets it for one episode. The episode ends (``terminated``) at
+    the end of the cycle; ``info`` then carries the episode's fuel, battery energy, trace validity and the
+    0.30-corrected economy. A single episode cannot be charge-balanced: use ``charge_balanced``.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        cycle: str = "udds",
+        params: Optional[dict] = None,
+        action_space: str = "paper",
+        torque_range: Optional[Sequence[float]] = None,
+        reward: str = "paper",
+        observation: Sequence[str] = DEFAULT_OBSERVATION,
+        soc_init_spread: float = 0.0,
+    ):
+        if isinstance(observation, str):
+            observation = [observation]
+        tr = None if torque_range is None else (float(torque_range[0]), float(torque_range[1]))
+        self._core = _core.Env(str(cycle), dict(params or {}), action_space, tr, reward, list(observation))
+        info = self._core.spaces()
+        self.spec_info = info
+        self.observation_space, self.action_space = _spaces(info)
+        self._continuous = info["action_space"] == "continuous"
+        self.torques = None if self._continuous else np.array(info["torques"])
+        self.feature_names = tuple(info["features"])
+        self.units = tuple(info["units"])
+        self.soc_init = info["soc_init"]
+        spread = float(soc_init_spread)
+        if not (np.isfinite(spread) and 0.0 <= spread):
+            raise ValueError(f"soc_init_spread: value {soc_init_spread!r} must be finite and >= 0")
+        self.soc_init_spread = spread
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        soc = None
+        if options and "soc_init" in options:
+            soc = float(options["soc_init"])
+        elif self.soc_init_spread > 0.0:
+            soc = float(self.soc_init + self.np_random.uniform(-self.soc_init_spread, self.soc_init_spread))
+        obs = np.array(self._core.reset(soc), dtype=np.float64)
+        return obs, {"soc_init": self.soc_init if soc is None else soc}
+
+    def step(self, action):
+        a = _scalar_action(action, self._continuous)
+        obs, reward, terminated, fuel_rate, battery_power, cmd = self._core.step(a)
+        info = {"fuel_rate": fuel_rate, "battery_power": battery_power, "em_torque_cmd": cmd}
+        if terminated:
+            info["episode"] = self._core.episode_info()
+            info.update(info["episode"])
+        return np.array(obs, dtype=np.float64), reward, terminated, False, info
+
+    def episode_info(self) -> dict:
+        """The figures of the episode so far (fuel, battery energy, trace validity, corrected economy)."""
+        return self._core.episode_info()
+
+
+class HevVectorEnv(VectorEnv):
+    """``num_envs`` vehicles of one setup (``HevEnv``'s arguments), stepped in one call inside Rust.
+
+    Autoreset: Gymnasium's default ``NEXT_STEP`` mode (the step after a vehicle's last one resets it, ignoring its
+    action, with reward 0). An autoreset starts from the initial SOC of that vehicle at the last ``reset``. At the
+    step that ends a vehicle's episode, ``info`` has the episode's figures (``info["fuel_g"][i]`` with the mask
+    ``info["_fuel_g"]``).
+    """
+
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int,
+        cycle: str = "udds",
+        params: Optional[dict] = None,
+        action_space: str = "paper",
+        torque_range: Optional[Sequence[float]] = None,
+        reward: str = "paper",
+        observation: Sequence[str] = DEFAULT_OBSERVATION,
+        soc_init_spread: float = 0.0,
+    ):
+        if isinstance(observation, str):
+            observation = [observation]
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs: value {num_envs!r} must be an integer >= 1")
+        tr = None if torque_range is None else (float(torque_range[0]), float(torque_range[1]))
+        self._core = _core.Batch(
+            int(num_envs), str(cycle), dict(params or {}), action_space, tr, reward, list(observation)
+        )
+        info = self._core.spaces()
+        self.spec_info = info
+        self.num_envs = int(num_envs)
+        self.single_observation_space, self.single_action_space = _spaces(info)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.feature_names = tuple(info["features"])
+        self.soc_init = info["soc_init"]
+        self.soc_init_spread = float(soc_init_spread)
+        self._m = len(self.feature_names)
+        self._truncated = np.zeros(self.num_envs, dtype=np.bool_)
+
+    def reset(self, *, seed=None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        n = self.num_envs
+        if options and "soc_init" in options:
+            s = np.broadcast_to(np.asarray(options["soc_init"], dtype=np.float64), (n,))
+            socs = [float(x) for x in s]
+        elif self.soc_init_spread > 0.0:
+            d = self.np_random.uniform(-self.soc_init_spread, self.soc_init_spread, size=n)
+            socs = [float(self.soc_init + x) for x in d]
+        else:
+            socs = [None] * n
+        obs = np.frombuffer(self._core.reset(socs), dtype=np.float64).reshape(n, self._m).copy()
+        return obs, {}
+
+    def step(self, actions):
+        n = self.num_envs
+        a = np.asarray(actions)
+        if a.dtype == np.bool_ or not np.issubdtype(a.dtype, np.number) or a.size != n:
+            raise ValueError(f"actions: expected {n} numbers, got {a.dtype} of shape {a.shape}")
+        a = np.ascontiguousarray(a, dtype=np.float64).reshape(n)
+        ob, rb, tb, resb = self._core.step(a.tobytes())
+        obs = np.frombuffer(ob, dtype=np.float64).reshape(n, self._m).copy()
+        rewards = np.frombuffer(rb, dtype=np.float64).copy()
+        terminated = np.frombuffer(tb, dtype=np.uint8).astype(np.bool_)
+        infos: dict = {}
+        for i in np.flatnonzero(terminated):
+            infos = self._add_info(infos, self._core.episode_info(int(i)), int(i))
+        return obs, rewards, terminated, self._truncated.copy(), infos
+
+
+gym.register(id="hevsim/Hev-v0", entry_point="hevsim:HevEnv")
+
+
+def _unwrapped(env) -> HevEnv:
+    e = getattr(env, "unwrapped", env)
+    if not isinstance(e, HevEnv):
+        raise ValueError(f"env: {env!r} is not a hevsim.HevEnv")
+    return e
+
+
+class Baseline:
+    """One of the project's controllers on an environment's vehicle: ``ecms``, ``aecms`` (adaptive ECMS),
+    ``pecms`` (the predictive baseline) or ``qlearning`` (the paper's controller: ``warm_start`` cold / ecms /
+    heuristic, ``learning`` train / off, ``config`` paper / learning, ``seed``, ``qtable_path``). The controller
+    keeps its state between runs, so a ``qlearning`` baseline learns one iteration's run per ``run``.
+    """
+
+    def __init__(self, env, strategy: str, **settings):
+        self.env = _unwrapped(env)
+        self.strategy = strategy
+        self._core = _core.Baseline(self.env._core, strategy, **settings)
+
+    def run(self, soc_init: Optional[float] = None) -> dict:
+        """One episode from ``soc_init`` (None: the env's): the episode's info, with ``run_kind`` and the
+        ``commands`` [N.m] of every step. The env is left at the end of that episode."""
+        info, kind, commands = self._core.run(self.env._core, soc_init)
+        info["run_kind"] = kind
+        info["commands"] = np.array(commands)
+        return info
+
+
+def dp_bound(env, soc_points: int = 2001, soc_init: Optional[float] = None, threads: int = 0) -> dict:
+    """The DP bound of the env's cycle and vehicle (charge-sustaining, quasi-static; ``hevsim optimal``'s): its
+    summary (``fuel_g``, ``economy``, ``soc_final``, ...) and ``em_torque_schedule`` [N.m per step]."""
+    e = _unwrapped(env)
+    summary, schedule = _core.dp_bound(e._core, int(soc_points), soc_init, int(threads))
+    out = json.loads(summary)
+    out["em_torque_schedule"] = np.array(schedule)
+    return out
+
+
+Policy = Union[str, Baseline, Callable[[np.ndarray], Any]]
+
+
+def run_policy(env, policy: Policy, soc_init: Optional[float] = None) -> dict:
+    """One whole episode of ``policy`` (a callable obs -> action, a ``Baseline`` or a baseline's name) from
+    ``soc_init``; returns the episode's info."""
+    e = _unwrapped(env)
+    if isinstance(policy, str):
+        policy = Baseline(e, policy, learning="off") if policy == "qlearning" else Baseline(e, policy)
+    if isinstance(policy, Baseline):
+        return policy.run(soc_init)
+    if not callable(policy):
+        raise ValueError(f"policy: {policy!r} is neither callable nor a baseline name ({', '.join(BASELINES)})")
+    obs, _ = e.reset(options=None if soc_init is None else {"soc_init": soc_init})
+    while True:
+        obs, _, terminated, truncated, info = e.step(policy(obs))
+        if terminated or truncated:
+            return info["episode"]
+
+
+def charge_balanced(env, policy: Policy, soc_inits: Optional[Sequence[float]] = None) -> dict:
+    """The charge-balanced economy of ``policy`` on the env's cycle (``optimal::charge_balance``): runs from the
+    initial SOCs 0.57 / 0.6 / 0.63 (or ``soc_inits``), SAE J1711's fuel-versus-NEC regression at NEC = 0 when it is
+    well conditioned, else back-to-back repeats from the nominal SOC until one is charge-sustaining. One episode
+    alone cannot be charge-balanced; this drives the episodes it needs. The policy must not change between runs
+    (a learning ``Baseline`` would). Returns ``method``, ``fuel_g``, ``mpg``, ``raw_mpg``, ``corrected_mpg``,
+    ``runs``, ``repeats``, ``regression``, ``trace_followed``, ...
+    """
+    e = _unwrapped(env)
+    if isinstance(policy, str):
+        policy = Baseline(e, policy, learning="off") if policy == "qlearning" else Baseline(e, policy)
+    socs = None if soc_inits is None else [float(s) for s in soc_inits]
+    return json.loads(_core.charge_balanced(e._core, lambda soc: run_policy(e, policy, soc), socs))
