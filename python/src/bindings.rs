@@ -29,7 +29,9 @@ fn value_error(e: impl std::fmt::Display) -> PyErr {
 /// A Python value of a parameter: bool is refused (it is an int to Python), str, int and float are taken.
 fn param_value(name: &str, v: &Bound<'_, PyAny>) -> PyResult<ParamValue> {
     if v.is_instance_of::<pyo3::types::PyBool>() {
-        return Err(value_error(format!("{name}: value {v} is not a number or a string")));
+        return Err(value_error(format!(
+            "{name}: value {v} is not a number or a string"
+        )));
     }
     if let Ok(s) = v.extract::<String>() {
         return Ok(ParamValue::Text(s));
@@ -52,9 +54,9 @@ fn plant_params_of(params: Option<&Bound<'_, PyDict>>) -> PyResult<PlantParams> 
     let mut settings = Vec::new();
     if let Some(d) = params {
         for (k, v) in d.iter() {
-            let name: String = k
-                .extract()
-                .map_err(|_| value_error(format!("params: key {k} is not a parameter name (str)")))?;
+            let name: String = k.extract().map_err(|_| {
+                value_error(format!("params: key {k} is not a parameter name (str)"))
+            })?;
             settings.push((name.clone(), param_value(&name, &v)?));
         }
     }
@@ -121,9 +123,16 @@ fn f64s_from(name: &str, b: &[u8]) -> PyResult<Vec<f64>> {
 
 fn spaces_info<'py>(py: Python<'py>, spec: &VehicleSpec) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    let (lo, hi): (Vec<f64>, Vec<f64>) = spec.features.iter().map(|f| f.bounds(&spec.params)).unzip();
-    d.set_item("features", spec.features.iter().map(|f| f.name()).collect::<Vec<_>>())?;
-    d.set_item("units", spec.features.iter().map(|f| f.unit()).collect::<Vec<_>>())?;
+    let (lo, hi): (Vec<f64>, Vec<f64>) =
+        spec.features.iter().map(|f| f.bounds(&spec.params)).unzip();
+    d.set_item(
+        "features",
+        spec.features.iter().map(|f| f.name()).collect::<Vec<_>>(),
+    )?;
+    d.set_item(
+        "units",
+        spec.features.iter().map(|f| f.unit()).collect::<Vec<_>>(),
+    )?;
     d.set_item("low", lo)?;
     d.set_item("high", hi)?;
     match &spec.actions {
@@ -162,7 +171,14 @@ impl Env {
         reward: &str,
         observation: Vec<String>,
     ) -> PyResult<Env> {
-        let spec = spec_of(cycle, params, action_space, torque_range, reward, observation)?;
+        let spec = spec_of(
+            cycle,
+            params,
+            action_space,
+            torque_range,
+            reward,
+            observation,
+        )?;
         let n = spec.features.len();
         Ok(Env {
             vehicle: Vehicle::new(spec).map_err(value_error)?,
@@ -251,7 +267,14 @@ impl Batch {
         reward: &str,
         observation: Vec<String>,
     ) -> PyResult<Batch> {
-        let spec = spec_of(cycle, params, action_space, torque_range, reward, observation)?;
+        let spec = spec_of(
+            cycle,
+            params,
+            action_space,
+            torque_range,
+            reward,
+            observation,
+        )?;
         let m = spec.features.len();
         let vehicles = (0..num_envs)
             .map(|_| Vehicle::new(spec.clone()))
@@ -271,8 +294,14 @@ impl Batch {
     }
 
     /// Resets every vehicle (vehicle i to `soc_init[i]`, None: the parameter); returns the observations.
-    fn reset<'py>(&mut self, py: Python<'py>, soc_init: Vec<Option<f64>>) -> PyResult<Bound<'py, PyBytes>> {
-        self.batch.reset(&soc_init, &mut self.obs).map_err(value_error)?;
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        soc_init: Vec<Option<f64>>,
+    ) -> PyResult<Bound<'py, PyBytes>> {
+        self.batch
+            .reset(&soc_init, &mut self.obs)
+            .map_err(value_error)?;
         Ok(f64_bytes(py, &self.obs))
     }
 
@@ -283,7 +312,12 @@ impl Batch {
         &mut self,
         py: Python<'py>,
         actions: &[u8],
-    ) -> PyResult<(Bound<'py, PyBytes>, Bound<'py, PyBytes>, Bound<'py, PyBytes>, Bound<'py, PyBytes>)> {
+    ) -> PyResult<(
+        Bound<'py, PyBytes>,
+        Bound<'py, PyBytes>,
+        Bound<'py, PyBytes>,
+        Bound<'py, PyBytes>,
+    )> {
         let a = f64s_from("actions", actions)?;
         let Batch {
             batch,
@@ -304,7 +338,8 @@ impl Batch {
             )
         })
         .map_err(value_error)?;
-        let flags = |f: &[bool]| PyBytes::new(py, &f.iter().map(|&b| u8::from(b)).collect::<Vec<u8>>());
+        let flags =
+            |f: &[bool]| PyBytes::new(py, &f.iter().map(|&b| u8::from(b)).collect::<Vec<u8>>());
         Ok((
             f64_bytes(py, &self.obs),
             f64_bytes(py, &self.rewards),
@@ -407,18 +442,26 @@ impl From<ChargeBalanceError> for BalanceError {
 /// (`fuel_g`, `distance_m`, `soc_final`, `trace_followed`). Returns the result as JSON text.
 #[pyfunction]
 #[pyo3(signature = (env, run, soc_inits=None))]
-fn charge_balanced(env: &Env, run: &Bound<'_, PyAny>, soc_inits: Option<Vec<f64>>) -> PyResult<String> {
+fn charge_balanced(
+    env: &Bound<'_, Env>,
+    run: &Bound<'_, PyAny>,
+    soc_inits: Option<Vec<f64>>,
+) -> PyResult<String> {
+    // The runs step this env through `run`: its borrow must end here.
+    let params = env.borrow().vehicle.spec().params.clone();
     let mut plan = BalancePlan::default();
     if let Some(s) = soc_inits {
         plan.nominal = s.len() / 2;
         plan.soc_inits = s;
     }
-    let pt = Powertrain::new(env.vehicle.spec().params.clone(), hevsim_powertrain::maps::Maps::embedded_arc());
+    let pt = Powertrain::new(params, hevsim_powertrain::maps::Maps::embedded_arc());
     let one = |soc: f64| -> Result<BalanceRun, BalanceError> {
         let get = |d: &Bound<'_, PyAny>, k: &str| -> PyResult<f64> {
-            d.get_item(k)
-                .and_then(|v| v.extract::<f64>())
-                .map_err(|_| value_error(format!("charge_balanced: the run's info has no number {k:?}")))
+            d.get_item(k).and_then(|v| v.extract::<f64>()).map_err(|_| {
+                value_error(format!(
+                    "charge_balanced: the run's info has no number {k:?}"
+                ))
+            })
         };
         let info = run.call1((soc,)).map_err(BalanceError::Python)?;
         let (fuel, distance, soc_final) = (
@@ -433,7 +476,14 @@ fn charge_balanced(env: &Env, run: &Bound<'_, PyAny>, soc_inits: Option<Vec<f64>
         Ok(BalanceRun {
             soc_initial: soc,
             soc_final,
-            economy: FuelEconomy::from_soc(&pt, fuel, distance, soc, soc_final, DEFAULT_EQUIVALENCE_EFFICIENCY),
+            economy: FuelEconomy::from_soc(
+                &pt,
+                fuel,
+                distance,
+                soc,
+                soc_final,
+                DEFAULT_EQUIVALENCE_EFFICIENCY,
+            ),
             trace_followed,
         })
     };
