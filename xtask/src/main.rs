@@ -225,6 +225,12 @@ fn run_tests(pytest_args: &[String]) -> Result<(), String> {
         ])
         .env("HEVSIM_FMU_DIR", target_dir().join("fmu"))
         .current_dir(root()))?;
+    // The `hevsim` Python package (python/, the Gymnasium environment) into the same environment.
+    let venv = py.parent().and_then(Path::parent).ok_or("no venv")?;
+    run(Command::new(venv.join("bin/maturin"))
+        .args(["develop", "--release", "-m", "python/Cargo.toml"])
+        .env("VIRTUAL_ENV", venv)
+        .current_dir(root()))?;
     run(Command::new(&py)
         .args(["-m", "pytest", "-q", "tests/python"])
         .args(pytest_args)
