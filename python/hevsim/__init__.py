@@ -73,8 +73,15 @@ def _spaces(s: dict):
     return obs, act
 
 
-def _scalar_action(action: Any, continuous: bool) -> float:
-    """The one number of an action; a shape or type that is not one action is a ValueError naming it."""
+def _scalar_action(action: Any) -> float:
+    """The one number of an action; a shape or type that is not one action is a ValueError naming it. (The range
+    is checked in Rust.)"""
+    t = type(action)
+    # The usual types first, without numpy's conversions: they cost more than the plant's step.
+    if t is int or t is float or t is np.int64 or t is np.float64 or t is np.int32:
+        return float(action)
+    if t is np.ndarray and action.shape == (1,) and action.dtype.kind in "fiu":
+        return float(action[0])
     a = np.asarray(action)
     if a.size != 1:
         raise ValueError(f"action {action!r}: expected one value, got shape {a.shape}")
@@ -134,8 +141,7 @@ class HevEnv(gym.Env):
         return obs, {"soc_init": self.soc_init if soc is None else soc}
 
     def step(self, action):
-        a = _scalar_action(action, self._continuous)
-        obs, reward, terminated, fuel_rate, battery_power, cmd = self._core.step(a)
+        obs, reward, terminated, fuel_rate, battery_power, cmd = self._core.step(_scalar_action(action))
         info = {"fuel_rate": fuel_rate, "battery_power": battery_power, "em_torque_cmd": cmd}
         if terminated:
             info["episode"] = self._core.episode_info()
@@ -205,17 +211,19 @@ class HevVectorEnv(VectorEnv):
 
     def step(self, actions):
         n = self.num_envs
-        a = np.asarray(actions)
-        if a.dtype == np.bool_ or not np.issubdtype(a.dtype, np.number) or a.size != n:
+        a = actions if type(actions) is np.ndarray else np.asarray(actions)
+        if a.size != n or a.dtype.kind not in "fiu":
             raise ValueError(f"actions: expected {n} numbers, got {a.dtype} of shape {a.shape}")
-        a = np.ascontiguousarray(a, dtype=np.float64).reshape(n)
-        ob, rb, tb, resb = self._core.step(a.tobytes())
+        if a.dtype != np.float64 or not a.flags.c_contiguous:
+            a = np.ascontiguousarray(a, dtype=np.float64)
+        ob, rb, tb, _ = self._core.step(a.tobytes())
         obs = np.frombuffer(ob, dtype=np.float64).reshape(n, self._m).copy()
         rewards = np.frombuffer(rb, dtype=np.float64).copy()
-        terminated = np.frombuffer(tb, dtype=np.uint8).astype(np.bool_)
+        terminated = np.frombuffer(tb, dtype=np.bool_).copy()
         infos: dict = {}
-        for i in np.flatnonzero(terminated):
-            infos = self._add_info(infos, self._core.episode_info(int(i)), int(i))
+        if b"\x01" in tb:
+            for i in np.flatnonzero(terminated):
+                infos = self._add_info(infos, self._core.episode_info(int(i)), int(i))
         return obs, rewards, terminated, self._truncated.copy(), infos
 
 
