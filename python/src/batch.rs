@@ -88,8 +88,7 @@ impl VehicleBatch {
                 actions.len()
             ));
         }
-        for i in 0..n {
-            let v = &mut self.vehicles[i];
+        for (i, (v, &action)) in self.vehicles.iter_mut().zip(actions).enumerate() {
             if self.pending_reset[i] {
                 v.reset(self.reset_soc[i])?;
                 self.pending_reset[i] = false;
@@ -97,9 +96,7 @@ impl VehicleBatch {
                 out.terminated[i] = false;
                 out.reset[i] = true;
             } else {
-                let s = v
-                    .step(actions[i])
-                    .map_err(|e| format!("vehicle {i}: {e}"))?;
+                let s = v.step(action).map_err(|e| format!("vehicle {i}: {e}"))?;
                 out.rewards[i] = s.reward;
                 out.terminated[i] = s.terminated;
                 out.reset[i] = false;

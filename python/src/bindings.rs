@@ -110,7 +110,7 @@ fn f64_bytes<'py>(py: Python<'py>, xs: &[f64]) -> Bound<'py, PyBytes> {
 }
 
 fn f64s_from(name: &str, b: &[u8]) -> PyResult<Vec<f64>> {
-    if b.len() % 8 != 0 {
+    if !b.len().is_multiple_of(8) {
         return Err(value_error(format!(
             "{name}: {} bytes is not a whole number of float64",
             b.len()
