@@ -4,7 +4,7 @@
 //! boundary. Arrays cross it as bytes of native-endian f64 (or u8 for flags), which numpy reads without a copy,
 //! so the module needs no numpy at build time.
 
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, PoisonError};
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -152,11 +152,24 @@ fn spaces_info<'py>(py: Python<'py>, spec: &VehicleSpec) -> PyResult<Bound<'py, 
     Ok(d)
 }
 
+/// The value behind a class's mutex. Every method that reaches it holds `&mut self` (pyo3's borrow flag already
+/// serialises them), so this takes no lock; the mutex only makes the classes `Sync`, so that Python threads may
+/// share an object. No code here panics while holding it, and a poisoned value is still consistent.
+fn inner<T>(m: &mut Mutex<T>) -> &mut T {
+    m.get_mut().unwrap_or_else(PoisonError::into_inner)
+}
+
 /// One vehicle along its cycle.
-#[pyclass(unsendable, module = "hevsim._core")]
+#[pyclass(module = "hevsim._core")]
 pub struct Env {
-    vehicle: Vehicle,
+    vehicle: Mutex<Vehicle>,
     obs: Vec<f64>,
+}
+
+impl Env {
+    fn v(&mut self) -> &mut Vehicle {
+        inner(&mut self.vehicle)
+    }
 }
 
 #[pymethods]
@@ -181,28 +194,30 @@ impl Env {
         )?;
         let n = spec.features.len();
         Ok(Env {
-            vehicle: Vehicle::new(spec).map_err(value_error)?,
+            vehicle: Mutex::new(Vehicle::new(spec).map_err(value_error)?),
             obs: vec![0.0; n],
         })
     }
 
     /// The spaces, units and sizes, as a dict.
-    fn spaces<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        spaces_info(py, self.vehicle.spec())
+    fn spaces<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        spaces_info(py, self.v().spec())
     }
 
     /// Back to the start of the cycle; returns the first observation.
     #[pyo3(signature = (soc_init=None))]
     fn reset(&mut self, soc_init: Option<f64>) -> PyResult<Vec<f64>> {
-        self.vehicle.reset(soc_init).map_err(value_error)?;
-        self.vehicle.observe(&mut self.obs);
+        let v = inner(&mut self.vehicle);
+        v.reset(soc_init).map_err(value_error)?;
+        v.observe(&mut self.obs);
         Ok(self.obs.clone())
     }
 
     /// One step: (observation, reward, terminated, fuel_rate g/s, battery_power W, em_torque_cmd N.m).
     fn step(&mut self, action: f64) -> PyResult<(Vec<f64>, f64, bool, f64, f64, f64)> {
-        let s = self.vehicle.step(action).map_err(value_error)?;
-        self.vehicle.observe(&mut self.obs);
+        let v = inner(&mut self.vehicle);
+        let s = v.step(action).map_err(value_error)?;
+        v.observe(&mut self.obs);
         Ok((
             self.obs.clone(),
             s.reward,
@@ -214,15 +229,15 @@ impl Env {
     }
 
     /// The figures of the episode so far.
-    fn episode_info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        info_dict(py, &self.vehicle.episode_info())
+    fn episode_info<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        info_dict(py, &self.v().episode_info())
     }
 
     /// Drives one whole episode from a reset with the EM torques in `torques` (float64 bytes, one per step, N.m),
     /// entirely in Rust without the GIL; returns the seconds the loop took (the no-FMI floor of the benchmark).
     fn run_torques(&mut self, py: Python<'_>, torques: &[u8]) -> PyResult<f64> {
         let t = f64s_from("torques", torques)?;
-        let v = &mut self.vehicle;
+        let v = self.v();
         if t.len() != v.steps() {
             return Err(value_error(format!(
                 "torques: {} values for an episode of {} steps",
@@ -245,9 +260,9 @@ impl Env {
 }
 
 /// N vehicles stepped in one call.
-#[pyclass(unsendable, module = "hevsim._core")]
+#[pyclass(module = "hevsim._core")]
 pub struct Batch {
-    batch: VehicleBatch,
+    batch: Mutex<VehicleBatch>,
     obs: Vec<f64>,
     rewards: Vec<f64>,
     terminated: Vec<bool>,
@@ -281,7 +296,7 @@ impl Batch {
             .collect::<Result<Vec<_>, _>>()
             .map_err(value_error)?;
         Ok(Batch {
-            batch: VehicleBatch::new(vehicles).map_err(value_error)?,
+            batch: Mutex::new(VehicleBatch::new(vehicles).map_err(value_error)?),
             obs: vec![0.0; num_envs * m],
             rewards: vec![0.0; num_envs],
             terminated: vec![false; num_envs],
@@ -289,8 +304,8 @@ impl Batch {
         })
     }
 
-    fn spaces<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        spaces_info(py, self.batch.vehicle(0).spec())
+    fn spaces<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        spaces_info(py, inner(&mut self.batch).vehicle(0).spec())
     }
 
     /// Resets every vehicle (vehicle i to `soc_init[i]`, None: the parameter); returns the observations.
@@ -299,7 +314,7 @@ impl Batch {
         py: Python<'py>,
         soc_init: Vec<Option<f64>>,
     ) -> PyResult<Bound<'py, PyBytes>> {
-        self.batch
+        inner(&mut self.batch)
             .reset(&soc_init, &mut self.obs)
             .map_err(value_error)?;
         Ok(f64_bytes(py, &self.obs))
@@ -326,6 +341,7 @@ impl Batch {
             terminated,
             reset,
         } = self;
+        let batch = inner(batch);
         py.detach(|| {
             batch.step(
                 &a,
@@ -349,18 +365,19 @@ impl Batch {
     }
 
     /// The figures of vehicle i's episode (so far; at the step that terminated it, the whole episode).
-    fn episode_info<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
-        if i >= self.batch.len() {
-            return Err(value_error(format!("vehicle {i} of {}", self.batch.len())));
+    fn episode_info<'py>(&mut self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
+        let b = inner(&mut self.batch);
+        if i >= b.len() {
+            return Err(value_error(format!("vehicle {i} of {}", b.len())));
         }
-        info_dict(py, &self.batch.episode_info(i))
+        info_dict(py, &b.episode_info(i))
     }
 }
 
 /// One of the project's controllers, bound to an environment's vehicle.
-#[pyclass(unsendable, module = "hevsim._core", name = "Baseline")]
+#[pyclass(module = "hevsim._core", name = "Baseline")]
 pub struct PyBaseline {
-    baseline: Baseline,
+    baseline: Mutex<Baseline>,
 }
 
 #[pymethods]
@@ -368,7 +385,7 @@ impl PyBaseline {
     #[new]
     #[pyo3(signature = (env, strategy, warm_start="cold", learning="train", config="paper", seed=0, qtable_path=None))]
     fn new(
-        env: &Env,
+        env: &mut Env,
         strategy: &str,
         warm_start: &str,
         learning: &str,
@@ -385,7 +402,9 @@ impl PyBaseline {
             qtable_path,
         };
         Ok(PyBaseline {
-            baseline: Baseline::new(&spec, &env.vehicle.spec().params).map_err(value_error)?,
+            baseline: Mutex::new(
+                Baseline::new(&spec, &env.v().spec().params).map_err(value_error)?,
+            ),
         })
     }
 
@@ -397,8 +416,8 @@ impl PyBaseline {
         env: &mut Env,
         soc_init: Option<f64>,
     ) -> PyResult<(Bound<'py, PyDict>, String, Vec<f64>)> {
-        let b = &mut self.baseline;
-        let v = &mut env.vehicle;
+        let b = inner(&mut self.baseline);
+        let v = env.v();
         let run = py.detach(|| b.run(v, soc_init)).map_err(value_error)?;
         let info = info_dict(py, &run.info)?;
         info.set_item("controller_return", run.summary.episode_return)?;
@@ -412,12 +431,12 @@ impl PyBaseline {
 #[pyo3(signature = (env, soc_points=2001, soc_init=None, threads=0))]
 fn dp_bound(
     py: Python<'_>,
-    env: &Env,
+    env: &mut Env,
     soc_points: usize,
     soc_init: Option<f64>,
     threads: usize,
 ) -> PyResult<(String, Vec<f64>)> {
-    let spec = env.vehicle.spec();
+    let spec = env.v().spec();
     let (params, cycle) = (&spec.params, &spec.feed.cycle);
     let sol = py
         .detach(|| baselines::dp_bound(params, cycle, soc_points, soc_init, threads))
@@ -448,7 +467,7 @@ fn charge_balanced(
     soc_inits: Option<Vec<f64>>,
 ) -> PyResult<String> {
     // The runs step this env through `run`: its borrow must end here.
-    let params = env.borrow().vehicle.spec().params.clone();
+    let params = env.borrow_mut().v().spec().params.clone();
     let mut plan = BalancePlan::default();
     if let Some(s) = soc_inits {
         plan.nominal = s.len() / 2;

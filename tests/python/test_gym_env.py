@@ -199,3 +199,16 @@ def test_parameter_names_are_the_plant_fmus():
     for n in ("mass", "arbitration", "split", "em_no_load_loss", "cells_series", "gear_ratio_4", "substep"):
         assert n in names
     assert "speed_ref" not in names and "vehicle_speed" not in names
+
+
+def test_an_env_can_move_between_threads():
+    import threading
+
+    env = hevsim.HevEnv("hwfet")
+    env.reset()
+    out = []
+    t = threading.Thread(target=lambda: out.append(env.step(9)))
+    t.start()
+    t.join()
+    assert len(out) == 1 and out[0][1] > 0
+    assert env.step(9)[1] > 0  # and back
