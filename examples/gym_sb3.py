@@ -6,8 +6,9 @@
 
 PPO and DQN both take the discrete paper action space (20 EM torques); `--continuous` gives PPO the Box torque
 instead. The observation is the controller's inputs plus the last step's acceleration, engine state and gear,
-scaled to about unit range by a small wrapper (the env's bounds are physical: m/s, N.m, SOC). Training uses
-`HevVectorEnv`-free `make_vec_env` with several copies of the env; each episode is one drive cycle. At the end the
+scaled to about unit range by a small wrapper (the env's bounds are physical: m/s, N.m, SOC). Training runs several
+copies of the env in stable-baselines3's own vector env (`make_vec_env`; it does not take Gymnasium vector envs),
+each episode one drive cycle from an initial SOC drawn within 0.6 +- 0.03. At the end the
 trained policy (deterministic) is rated on the charge-balanced economy with ECMS and adaptive ECMS beside it.
 Not run by the test suite: it needs torch.
 """

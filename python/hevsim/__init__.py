@@ -293,7 +293,8 @@ def charge_balanced(env, policy: Policy, soc_inits: Optional[Sequence[float]] = 
     initial SOCs 0.57 / 0.6 / 0.63 (or ``soc_inits``), SAE J1711's fuel-versus-NEC regression at NEC = 0 when it is
     well conditioned, else back-to-back repeats from the nominal SOC until one is charge-sustaining. One episode
     alone cannot be charge-balanced; this drives the episodes it needs. The policy must not change between runs
-    (a learning ``Baseline`` would). Returns ``method``, ``fuel_g``, ``mpg``, ``raw_mpg``, ``corrected_mpg``,
+    (a learning ``Baseline`` would): the name ``"qlearning"`` is the controller with learning off on an empty
+    table; for a trained table pass ``Baseline(env, "qlearning", learning="off", qtable_path=...)``. Returns ``method``, ``fuel_g``, ``mpg``, ``raw_mpg``, ``corrected_mpg``,
     ``runs``, ``repeats``, ``regression``, ``trace_followed``, ...
     """
     e = _unwrapped(env)

@@ -2,7 +2,7 @@
 //! (no FMI in the loop), a batch of vehicles stepped in one call, the baselines (ECMS, adaptive and predictive ECMS,
 //! the Q-learning controller) and the DP bound on the same vehicle, and the charge-balanced economy of a policy.
 //!
-//! Everything but [`bindings`] is plain Rust, tested by `cargo test`; the bindings are compiled only with the
+//! Everything but the `bindings` module is plain Rust, tested by `cargo test`; the bindings are compiled only with the
 //! `python` feature, which maturin turns on.
 
 pub mod baselines;
