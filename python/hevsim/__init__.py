@@ -46,6 +46,7 @@ __all__ = [
     "BASELINES",
     "dp_bound",
     "charge_balanced",
+    "run_policy",
     "parameter_names",
 ]
 
@@ -71,6 +72,16 @@ def _spaces(s: dict):
     else:
         act = spaces.Discrete(len(s["torques"]))
     return obs, act
+
+
+def _spread(value) -> float:
+    try:
+        spread = float(value)
+    except (TypeError, ValueError):
+        spread = float("nan")
+    if not (np.isfinite(spread) and 0.0 <= spread):
+        raise ValueError(f"soc_init_spread: value {value!r} must be a finite number >= 0")
+    return spread
 
 
 def _scalar_action(action: Any) -> float:
@@ -125,10 +136,7 @@ class HevEnv(gym.Env):
         self.feature_names = tuple(info["features"])
         self.units = tuple(info["units"])
         self.soc_init = info["soc_init"]
-        spread = float(soc_init_spread)
-        if not (np.isfinite(spread) and 0.0 <= spread):
-            raise ValueError(f"soc_init_spread: value {soc_init_spread!r} must be finite and >= 0")
-        self.soc_init_spread = spread
+        self.soc_init_spread = _spread(soc_init_spread)
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
@@ -191,7 +199,7 @@ class HevVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.feature_names = tuple(info["features"])
         self.soc_init = info["soc_init"]
-        self.soc_init_spread = float(soc_init_spread)
+        self.soc_init_spread = _spread(soc_init_spread)
         self._m = len(self.feature_names)
         self._truncated = np.zeros(self.num_envs, dtype=np.bool_)
 

@@ -79,6 +79,8 @@ def test_bad_vector_arguments():
     for n in (0, -2, 1.5, True):
         with pytest.raises(ValueError, match="num_envs"):
             hevsim.HevVectorEnv(n, "hwfet")
+    with pytest.raises(ValueError, match="soc_init_spread: value -0.1"):
+        hevsim.HevVectorEnv(2, "hwfet", soc_init_spread=-0.1)
     with pytest.raises(ValueError, match="masss"):
         hevsim.HevVectorEnv(2, "hwfet", params={"masss": 1})
     with pytest.raises(ValueError, match="soc_init: value 2"):
