@@ -154,7 +154,7 @@ class HevEnv(gym.Env):
         if terminated:
             info["episode"] = self._core.episode_info()
             info.update(info["episode"])
-        return np.array(obs, dtype=np.float64), reward, terminated, False, info
+        return obs, reward, terminated, False, info
 
     def episode_info(self) -> dict:
         """The figures of the episode so far (fuel, battery energy, trace validity, corrected economy)."""
@@ -200,7 +200,6 @@ class HevVectorEnv(VectorEnv):
         self.feature_names = tuple(info["features"])
         self.soc_init = info["soc_init"]
         self.soc_init_spread = _spread(soc_init_spread)
-        self._m = len(self.feature_names)
         self._truncated = np.zeros(self.num_envs, dtype=np.bool_)
 
     def reset(self, *, seed=None, options: Optional[dict] = None):
@@ -214,22 +213,18 @@ class HevVectorEnv(VectorEnv):
             socs = [float(self.soc_init + x) for x in d]
         else:
             socs = [None] * n
-        obs = np.frombuffer(self._core.reset(socs), dtype=np.float64).reshape(n, self._m).copy()
-        return obs, {}
+        return self._core.reset(socs), {}
 
     def step(self, actions):
         n = self.num_envs
         a = actions if type(actions) is np.ndarray else np.asarray(actions)
         if a.size != n or a.dtype.kind not in "fiu":
             raise ValueError(f"actions: expected {n} numbers, got {a.dtype} of shape {a.shape}")
-        if a.dtype != np.float64 or not a.flags.c_contiguous:
-            a = np.ascontiguousarray(a, dtype=np.float64)
-        ob, rb, tb, _ = self._core.step(a.tobytes())
-        obs = np.frombuffer(ob, dtype=np.float64).reshape(n, self._m).copy()
-        rewards = np.frombuffer(rb, dtype=np.float64).copy()
-        terminated = np.frombuffer(tb, dtype=np.bool_).copy()
+        if a.dtype != np.float64 or a.ndim != 1 or not a.flags.c_contiguous:
+            a = np.ascontiguousarray(a, dtype=np.float64).reshape(n)
+        obs, rewards, terminated = self._core.step(a)
         infos: dict = {}
-        if b"\x01" in tb:
+        if terminated.any():
             for i in np.flatnonzero(terminated):
                 infos = self._add_info(infos, self._core.episode_info(int(i)), int(i))
         return obs, rewards, terminated, self._truncated.copy(), infos

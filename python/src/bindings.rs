@@ -1,14 +1,15 @@
 //! The Python module `hevsim._core`: thin classes over [`Vehicle`], [`VehicleBatch`] and [`Baseline`]. The
 //! Gymnasium classes are the pure-Python layer of the package (`hevsim/__init__.py`); everything here is what it
 //! calls. Every error is a `ValueError` whose text names the argument and its value; nothing panics across the
-//! boundary. Arrays cross it as bytes of native-endian f64 (or u8 for flags), which numpy reads without a copy,
-//! so the module needs no numpy at build time.
+//! boundary. Observations, rewards and flags come back as new numpy arrays (rust-numpy), made from the buffers the
+//! Rust side filled, so Python code never holds memory that the next step overwrites.
 
 use std::sync::{Arc, Mutex, PoisonError};
 
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict};
+use pyo3::types::PyDict;
 
 use hevsim_optimal::charge_balance::{self, BalancePlan, BalanceRun, ChargeBalanceError};
 use hevsim_optimal::economy::{FuelEconomy, DEFAULT_EQUIVALENCE_EFFICIENCY};
@@ -101,12 +102,13 @@ fn info_dict<'py>(py: Python<'py>, info: &EpisodeInfo) -> PyResult<Bound<'py, Py
     Ok(d)
 }
 
-fn f64_bytes<'py>(py: Python<'py>, xs: &[f64]) -> Bound<'py, PyBytes> {
-    let mut b = Vec::with_capacity(xs.len() * 8);
-    for x in xs {
-        b.extend_from_slice(&x.to_ne_bytes());
-    }
-    PyBytes::new(py, &b)
+/// A new `n x m` array of the observations `obs` (row-major, `m` per vehicle).
+fn observations<'py>(
+    py: Python<'py>,
+    obs: &[f64],
+    m: usize,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    PyArray1::from_slice(py, obs).reshape([obs.len() / m, m])
 }
 
 fn f64s_from(name: &str, b: &[u8]) -> PyResult<Vec<f64>> {
@@ -214,12 +216,17 @@ impl Env {
     }
 
     /// One step: (observation, reward, terminated, fuel_rate g/s, battery_power W, em_torque_cmd N.m).
-    fn step(&mut self, action: f64) -> PyResult<(Vec<f64>, f64, bool, f64, f64, f64)> {
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: f64,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, bool, f64, f64, f64)> {
         let v = inner(&mut self.vehicle);
         let s = v.step(action).map_err(value_error)?;
         v.observe(&mut self.obs);
         Ok((
-            self.obs.clone(),
+            PyArray1::from_slice(py, &self.obs),
             s.reward,
             s.terminated,
             s.fuel_rate,
@@ -313,27 +320,28 @@ impl Batch {
         &mut self,
         py: Python<'py>,
         soc_init: Vec<Option<f64>>,
-    ) -> PyResult<Bound<'py, PyBytes>> {
-        inner(&mut self.batch)
-            .reset(&soc_init, &mut self.obs)
-            .map_err(value_error)?;
-        Ok(f64_bytes(py, &self.obs))
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let b = inner(&mut self.batch);
+        b.reset(&soc_init, &mut self.obs).map_err(value_error)?;
+        let m = b.features();
+        observations(py, &self.obs, m)
     }
 
-    /// One step of every vehicle with `actions` (float64 bytes, one per vehicle), without the GIL. Returns
-    /// (observations, rewards, terminated, reset) as bytes (f64, f64, u8, u8).
+    /// One step of every vehicle with `actions` (a contiguous float64 array, one per vehicle), without the GIL.
+    /// Returns new arrays (observations `n x features`, rewards, terminated).
     #[allow(clippy::type_complexity)]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
-        actions: &[u8],
+        actions: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<(
-        Bound<'py, PyBytes>,
-        Bound<'py, PyBytes>,
-        Bound<'py, PyBytes>,
-        Bound<'py, PyBytes>,
+        Bound<'py, PyArray2<f64>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
     )> {
-        let a = f64s_from("actions", actions)?;
+        let a = actions
+            .as_slice()
+            .map_err(|e| value_error(format!("actions: {e}")))?;
         let Batch {
             batch,
             obs,
@@ -342,9 +350,10 @@ impl Batch {
             reset,
         } = self;
         let batch = inner(batch);
+        let m = batch.features();
         py.detach(|| {
             batch.step(
-                &a,
+                a,
                 BatchOut {
                     obs,
                     rewards,
@@ -354,13 +363,10 @@ impl Batch {
             )
         })
         .map_err(value_error)?;
-        let flags =
-            |f: &[bool]| PyBytes::new(py, &f.iter().map(|&b| u8::from(b)).collect::<Vec<u8>>());
         Ok((
-            f64_bytes(py, &self.obs),
-            f64_bytes(py, &self.rewards),
-            flags(&self.terminated),
-            flags(&self.reset),
+            observations(py, &self.obs, m)?,
+            PyArray1::from_slice(py, &self.rewards),
+            PyArray1::from_slice(py, &self.terminated),
         ))
     }
 
