@@ -1,6 +1,7 @@
 //! The Python module `hevsim._core`: thin classes over [`Vehicle`], [`VehicleBatch`] and [`Baseline`]. The
 //! Gymnasium classes are the pure-Python layer of the package (`hevsim/__init__.py`); everything here is what it
-//! calls. Every error is a `ValueError` whose text names the argument and its value; nothing panics across the
+//! calls. Every error raised here is a `ValueError` whose text names the argument and its value (an exception of a
+//! Python callback passes through unchanged); nothing panics across the
 //! boundary. Observations, rewards and flags come back as new numpy arrays (rust-numpy), made from the buffers the
 //! Rust side filled, so Python code never holds memory that the next step overwrites.
 
