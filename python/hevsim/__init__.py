@@ -165,7 +165,8 @@ class HevVectorEnv(VectorEnv):
     """``num_envs`` vehicles of one setup (``HevEnv``'s arguments), stepped in one call inside Rust.
 
     Autoreset: Gymnasium's default ``NEXT_STEP`` mode (the step after a vehicle's last one resets it, ignoring its
-    action, with reward 0). An autoreset starts from the initial SOC of that vehicle at the last ``reset``. At the
+    action, with reward 0). With ``soc_init_spread`` an autoreset draws a new initial SOC from the env's generator;
+    without, it starts from that vehicle's initial SOC at the last ``reset``. At the
     step that ends a vehicle's episode, ``info`` has the episode's figures (``info["fuel_g"][i]`` with the mask
     ``info["_fuel_g"]``).
     """
@@ -227,6 +228,10 @@ class HevVectorEnv(VectorEnv):
         if terminated.any():
             for i in np.flatnonzero(terminated):
                 infos = self._add_info(infos, self._core.episode_info(int(i)), int(i))
+                if self.soc_init_spread > 0.0:
+                    # the vehicle's autoreset at the next step draws its own initial SOC
+                    d = self.np_random.uniform(-self.soc_init_spread, self.soc_init_spread)
+                    self._core.set_reset_soc(int(i), float(self.soc_init + d))
         return obs, rewards, terminated, self._truncated.copy(), infos
 
 

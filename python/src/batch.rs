@@ -72,6 +72,17 @@ impl VehicleBatch {
         Ok(())
     }
 
+    /// The initial SOC of vehicle `i`'s next autoreset (None: the parameters'); checked when the reset happens.
+    pub fn set_reset_soc(&mut self, i: usize, soc: Option<f64>) -> Result<(), String> {
+        let n = self.len();
+        let slot = self
+            .reset_soc
+            .get_mut(i)
+            .ok_or_else(|| format!("vehicle {i} of {n}"))?;
+        *slot = soc;
+        Ok(())
+    }
+
     /// One step of every vehicle. A bad action stops the step at that vehicle (the ones before it have stepped);
     /// the error names the vehicle.
     pub fn step(&mut self, actions: &[f64], out: BatchOut<'_>) -> Result<(), String> {
@@ -182,6 +193,22 @@ mod tests {
             )
             .unwrap_err();
         assert!(e.starts_with("vehicle 1: action 99"), "{e}");
+        // the next autoreset of vehicle 2 starts from the SOC set for it
+        batch.reset(&[None; 3], &mut obs).unwrap();
+        batch.set_reset_soc(2, Some(0.5)).unwrap();
+        assert!(batch.set_reset_soc(3, None).is_err());
+        for _ in 0..=steps {
+            let out = BatchOut {
+                obs: &mut obs,
+                rewards: &mut rewards,
+                terminated: &mut term,
+                reset: &mut reset,
+            };
+            batch.step(&[0.0; 3], out).unwrap();
+        }
+        assert!(reset.iter().all(|&r| r));
+        assert_eq!(batch.vehicle(2).outputs().soc, 0.5);
+        assert_eq!(batch.vehicle(1).outputs().soc, 0.6);
         assert!(VehicleBatch::new(Vec::new()).is_err());
     }
 }

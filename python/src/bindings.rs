@@ -371,6 +371,14 @@ impl Batch {
         ))
     }
 
+    /// The initial SOC of vehicle i's next autoreset (None: the parameter's).
+    #[pyo3(signature = (i, soc_init=None))]
+    fn set_reset_soc(&mut self, i: usize, soc_init: Option<f64>) -> PyResult<()> {
+        inner(&mut self.batch)
+            .set_reset_soc(i, soc_init)
+            .map_err(value_error)
+    }
+
     /// The figures of vehicle i's episode (so far; at the step that terminated it, the whole episode).
     fn episode_info<'py>(&mut self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
         let b = inner(&mut self.batch);

@@ -59,3 +59,18 @@ def test_a_baselines_commands_through_the_fmu(plant_fmu, tmp_path):
     fuel, soc = fmu_run(plant_fmu, tmp_path, "hwfet", run["commands"], {})
     assert run["fuel_g"] == pytest.approx(fuel[-1], rel=1e-9)
     assert run["soc_final"] == pytest.approx(soc[-1], rel=1e-9)
+
+
+@pytest.mark.parametrize("name, value", [("mass", 0.0), ("road_grade", 0.6), ("arbitration", "always")])
+def test_parameter_errors_are_the_fmus(plant_fmu, tmp_path, name, value):
+    """The env refuses a parameter value the FMU refuses, with the message the FMU logs."""
+    with pytest.raises(ValueError) as e:
+        hevsim.HevEnv("hwfet", params={name: value})
+    fmu = Instance(plant_fmu, tmp_path)
+    fmu.slave.setupExperiment(startTime=0.0)
+    fmu.slave.enterInitializationMode()
+    with pytest.raises(Exception):
+        fmu.set(name, value)
+    log = fmu.log.text()
+    fmu.close()
+    assert str(e.value) in log, (str(e.value), log)

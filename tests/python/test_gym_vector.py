@@ -85,3 +85,17 @@ def test_bad_vector_arguments():
         hevsim.HevVectorEnv(2, "hwfet", params={"masss": 1})
     with pytest.raises(ValueError, match="soc_init: value 2"):
         hevsim.HevVectorEnv(2, "hwfet").reset(options={"soc_init": [0.6, 2.0]})
+
+
+def test_autoresets_draw_a_new_initial_soc_with_a_spread():
+    venv = hevsim.HevVectorEnv(2, "hwfet", soc_init_spread=0.05)
+    first, _ = venv.reset(seed=1)
+    steps = venv.spec_info["steps"]
+    for _ in range(steps + 1):
+        obs, *_ = venv.step(np.zeros(2, dtype=np.int64))
+    assert not np.array_equal(obs[:, 2], first[:, 2]) and np.all(np.abs(obs[:, 2] - 0.6) <= 0.05)
+    again = hevsim.HevVectorEnv(2, "hwfet", soc_init_spread=0.05)
+    again.reset(seed=1)
+    for _ in range(steps + 1):
+        obs2, *_ = again.step(np.zeros(2, dtype=np.int64))
+    assert np.array_equal(obs, obs2)
