@@ -11,11 +11,11 @@ vector_N      `hevsim.HevVectorEnv(N).step` for N = 1, 16, 256: one call steps N
               is the call's time divided by N.
 fmpy_loop     what a Python environment over HevPlant.fmu does per step with fmpy (FMU2Slave with name-based
               get/set, as examples/fmpy_loop.py writes it): set the command and the reference with its slope, doStep,
-              read the five outputs an agent's observation and reward need. The like-for-like reference of an env
-              step (the agent decides in Python either way).
+              read the five outputs a learner's observation and reward need. The like-for-like reference of an env
+              step (the policy decides in Python either way).
 fmpy_2fmus    examples/fmpy_loop.py's loop over both FMUs (HevPlant + HevController, greedy Q-learning on a cold table,
-              learning off): what `hevsim bench` times as its fmpy peer, the controller FMU deciding instead of an
-              agent. Timed over the whole episode (with initialisation and reset).
+              learning off): what `hevsim bench` times as its fmpy peer, the controller FMU deciding instead of a
+              Python policy. Timed over the whole episode (with initialisation and reset).
 
 Each case is timed over whole episodes: median of `--episodes` per case after one warm-up round, the cases run in
 turn, one episode each per round, so a change in the load of a shared machine falls on all of them. The targets: the vector

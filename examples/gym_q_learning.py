@@ -2,7 +2,7 @@
 
     python examples/gym_q_learning.py [--cycle udds] [--episodes 100] [--seed 0]
 
-The agent discretises the observation as the paper's controller does (nearest of 0/16/32/48/64 mph and of
+The learner discretises the observation as the paper's controller does (nearest of 0/16/32/48/64 mph and of
 0/100/200/300/400 N.m), acts epsilon-greedily on the paper's 20 EM torques and updates
 Q(s, a) += alpha (r + gamma max Q(s', .) - Q(s, a)) with the paper's reward (eqs. 26-28). It is the textbook
 algorithm, not the paper's Table 2 procedure (which `hevsim.Baseline(env, "qlearning")` runs); both are put in one

@@ -4,7 +4,7 @@ The plant is the project's Rust forward model (the code inside HevPlant.fmu), st
 ``step`` is one 1 s supervisory decision, the EM torque command held over the step, the driver following the
 drive cycle. ``HevEnv`` is a ``gymnasium.Env``; ``HevVectorEnv`` a ``gymnasium.vector.VectorEnv`` that steps N
 vehicles in one call inside Rust without the GIL. ``Baseline``, ``dp_bound`` and ``charge_balanced`` put the
-project's controllers and the DP bound in one table with any agent.
+project's controllers and the DP bound in one table with any RL algorithm.
 
 Observation features (``observation=``, in this order of choice; default the paper controller's inputs):
 

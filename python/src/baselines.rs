@@ -1,4 +1,4 @@
-//! The project's own controllers on an environment's vehicle, so that an agent trained in Python is put in one
+//! The project's own controllers on an environment's vehicle, so that a policy trained in Python is put in one
 //! table with them: ECMS, adaptive ECMS, predictive adaptive ECMS and the Q-learning controller (any warm start,
 //! learning or not), each through the same [`Controller`] the controller FMU wraps, driven by
 //! [`closed_loop::run_episode`]; and the DP bound of a cycle.

@@ -1,4 +1,4 @@
-//! What the agent chooses (the action spaces) and what it sees (the observation features), with their units and
+//! What the policy chooses (the action spaces) and what it sees (the observation features), with their units and
 //! bounds.
 
 use hevsim_control::QConfig;

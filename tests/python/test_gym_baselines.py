@@ -80,7 +80,7 @@ def test_charge_balanced_economy_of_a_baseline_and_of_a_callable():
         hevsim.charge_balanced(env, 42)
 
     def broken(obs):
-        raise RuntimeError("agent failed")
+        raise RuntimeError("policy failed")
 
-    with pytest.raises(RuntimeError, match="agent failed"):
+    with pytest.raises(RuntimeError, match="policy failed"):
         hevsim.charge_balanced(env, broken)
