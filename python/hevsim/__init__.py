@@ -74,6 +74,31 @@ def _spaces(s: dict):
     return obs, act
 
 
+def _number(name: str, value) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: value {value!r} is not a number") from None
+
+
+def _torque_range(value):
+    if value is None:
+        return None
+    try:
+        lo, hi = value
+    except (TypeError, ValueError):
+        raise ValueError(f"torque_range: value {value!r} is not a pair (low, high)") from None
+    return _number("torque_range", lo), _number("torque_range", hi)
+
+
+def _params(value) -> dict:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ValueError(f"params: value {value!r} is not a dict of parameter names to values")
+    return dict(value)
+
+
 def _spread(value) -> float:
     try:
         spread = float(value)
@@ -126,8 +151,9 @@ class HevEnv(gym.Env):
     ):
         if isinstance(observation, str):
             observation = [observation]
-        tr = None if torque_range is None else (float(torque_range[0]), float(torque_range[1]))
-        self._core = _core.Env(str(cycle), dict(params or {}), action_space, tr, reward, list(observation))
+        self._core = _core.Env(
+            str(cycle), _params(params), action_space, _torque_range(torque_range), reward, list(observation)
+        )
         info = self._core.spaces()
         self.spec_info = info
         self.observation_space, self.action_space = _spaces(info)
@@ -142,7 +168,7 @@ class HevEnv(gym.Env):
         super().reset(seed=seed)
         soc = None
         if options and "soc_init" in options:
-            soc = float(options["soc_init"])
+            soc = _number("soc_init", options["soc_init"])
         elif self.soc_init_spread > 0.0:
             soc = float(self.soc_init + self.np_random.uniform(-self.soc_init_spread, self.soc_init_spread))
         obs = np.array(self._core.reset(soc), dtype=np.float64)
@@ -188,9 +214,9 @@ class HevVectorEnv(VectorEnv):
             observation = [observation]
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs: value {num_envs!r} must be an integer >= 1")
-        tr = None if torque_range is None else (float(torque_range[0]), float(torque_range[1]))
         self._core = _core.Batch(
-            int(num_envs), str(cycle), dict(params or {}), action_space, tr, reward, list(observation)
+            int(num_envs), str(cycle), _params(params), action_space, _torque_range(torque_range), reward,
+            list(observation),
         )
         info = self._core.spaces()
         self.spec_info = info

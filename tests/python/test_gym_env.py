@@ -151,6 +151,10 @@ def test_any_cycle_from_a_csv(tmp_path):
         (dict(action_space="continuous", torque_range=(10, -10)), ["torque_range", "10", "-10"]),
         (dict(action_space="paper", torque_range=(0, 10)), ["torque_range"]),
         (dict(soc_init_spread=-1), ["soc_init_spread", "-1"]),
+        (dict(soc_init_spread="wide"), ["soc_init_spread", "wide"]),
+        (dict(action_space="continuous", torque_range=(1,)), ["torque_range", "(1,)"]),
+        (dict(action_space="continuous", torque_range=("a", 2)), ["torque_range", "a"]),
+        (dict(params=[("mass", 1)]), ["params", "mass"]),
     ],
 )
 def test_bad_construction_arguments_name_the_argument_and_value(kwargs, words):
@@ -191,6 +195,8 @@ def test_bad_reset_soc_is_named():
     env = hevsim.HevEnv("hwfet")
     with pytest.raises(ValueError, match="soc_init: value 1.5"):
         env.reset(options={"soc_init": 1.5})
+    with pytest.raises(ValueError, match="soc_init: value 'full'"):
+        env.reset(options={"soc_init": "full"})
     assert env.reset()[0][2] == 0.6
 
 
