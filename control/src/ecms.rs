@@ -127,6 +127,11 @@ pub trait PowertrainModel {
     ) -> Option<f64> {
         None
     }
+
+    /// The engine's full-load torque \[N.m\] at `speed_mps` in `gear`, if the model knows it. Default: `None`.
+    fn engine_full_load(&self, _speed_mps: f64, _gear: u8) -> Option<f64> {
+        None
+    }
 }
 
 impl<T: PowertrainModel + ?Sized> PowertrainModel for Box<T> {
@@ -167,6 +172,9 @@ impl<T: PowertrainModel + ?Sized> PowertrainModel for Box<T> {
         engine_torque_nm: f64,
     ) -> Option<f64> {
         (**self).em_torque_leaving(gear, torque_demand_nm, engine_torque_nm)
+    }
+    fn engine_full_load(&self, speed_mps: f64, gear: u8) -> Option<f64> {
+        (**self).engine_full_load(speed_mps, gear)
     }
 }
 

@@ -21,6 +21,7 @@ pub mod closed_loop;
 pub mod config;
 pub mod controller;
 pub mod ecms;
+pub mod engine_search;
 pub mod error;
 pub mod learning;
 pub mod pecms;
@@ -30,6 +31,8 @@ pub mod qtable;
 pub mod reward;
 pub mod rng;
 pub mod strategy;
+pub mod supervisor;
+pub mod supervisor_file;
 
 pub use aecms::{AdaptiveEcms, AecmsParams};
 pub use config::{AlphaSchedule, EcmsWarm, ExperienceFilter, QConfig, StateSpace, MPH_TO_MPS};

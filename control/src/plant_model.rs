@@ -65,6 +65,10 @@ impl PowertrainModel for Powertrain {
         Some(self.em_for_engine_torque(gear, torque_demand_nm, engine_torque_nm))
     }
 
+    fn engine_full_load(&self, speed_mps: f64, gear: u8) -> Option<f64> {
+        Some(self.engine_max_torque(self.transmission_input_speed(speed_mps, gear)))
+    }
+
     /// The EM torque whose wheel force equals the demand's (`Wheel` split), nudged up by 1e-10 N.m (+1e-12
     /// relative) so that rounding cannot leave the engine a positive demand of 1e-14 N.m (it would run at its idle
     /// fuel rate); the overshoot is far inside the split's 1e-9 "demand met" tolerance.
