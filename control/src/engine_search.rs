@@ -69,14 +69,10 @@ fn beats(a: Score, ta: f64, b: Score, tb: f64) -> bool {
 /// lie on (discharge above 0, charge below), so the search moves towards 0.
 #[inline]
 fn keep_lower(k1: f64, k2: f64, x1: f64) -> bool {
-    if k1 < k2 {
-        true
-    } else if k1 > k2 {
-        false
-    } else if k1.is_finite() {
-        false
+    if k1 != k2 {
+        k1 < k2
     } else {
-        x1 >= 0.0
+        !k1.is_finite() && x1 >= 0.0
     }
 }
 
