@@ -710,6 +710,7 @@ pub fn run(sys: &LoadedSystem, cfg: &BenchConfig) -> Result<BenchReport> {
         let o = training::train(
             sys,
             &TrainConfig {
+                strategy: "qlearning".into(),
                 cycle: "udds".into(),
                 warm_start: "cold".into(),
                 iterations: cfg.train_iterations,

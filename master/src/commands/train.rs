@@ -12,9 +12,14 @@ use crate::training::{self, TrainConfig, TrainOutcome};
 
 #[derive(Debug, Clone, Args)]
 pub struct TrainArgs {
-    /// Drive cycle: udds, hwfet, wltc (= wltc_class3b), or a time_s,speed_mps CSV file
+    /// Drive cycle: udds, hwfet, wltc (= wltc_class3b), or a time_s,speed_mps CSV file; several, comma-separated,
+    /// train on each in turn (the learning curve's greedy runs use the first)
     #[arg(long, default_value = "udds")]
     pub cycle: String,
+    /// The learning strategy: qlearning (tabular Q-learning, --learning-config) or supervisor (adaptive ECMS with
+    /// a learned EM margin)
+    #[arg(long, default_value = "qlearning", value_parser = ["qlearning", "supervisor"])]
+    pub strategy: String,
     /// Q-table initialisation and first iteration
     #[arg(long, default_value = "cold", value_parser = ["cold", "ecms", "heuristic"])]
     pub warm_start: String,
@@ -69,6 +74,7 @@ pub fn run(args: &TrainArgs) -> Result<TrainOutcome> {
     training::train_committing_every(
         &sys,
         &TrainConfig {
+            strategy: args.strategy.clone(),
             cycle: args.cycle.clone(),
             warm_start: args.warm_start.clone(),
             iterations: args.iterations,

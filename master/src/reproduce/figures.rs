@@ -28,6 +28,10 @@ pub fn all(r: &Results, system: &SystemArgs, out: &Path) -> Result<Vec<Figure>> 
     let sets = RunSet::new(r);
     learning_curves(r, &sets, &mut o)?;
     for config in &r.configs {
+        // Q-value maps and the tables' operating points: Q-learning's tables only.
+        if super::learner(config).strategy != "qlearning" {
+            continue;
+        }
         let sys = super::system_with(system, config)?;
         for ws in WARM_STARTS {
             let Some(tr) = r
@@ -176,6 +180,7 @@ fn initial_table(
     let file = dir.join("qtable_seed1.json");
     if ws == "ecms" {
         let cfg = crate::training::TrainConfig {
+            strategy: "qlearning".into(),
             cycle: "udds".into(),
             warm_start: ws.into(),
             iterations: 1,

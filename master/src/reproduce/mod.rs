@@ -13,6 +13,7 @@
 pub mod analysis;
 pub mod figures;
 pub mod report;
+pub mod targets;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -38,6 +39,40 @@ pub const CYCLES: [(&str, &str); 3] = [
 ];
 pub const WARM_STARTS: [&str; 3] = ["cold", "heuristic", "ecms"];
 
+/// The cycles of the mixed training: UDDS, HWFET and WLTC in turn.
+pub const MIX: &str = "udds,hwfet,wltc";
+
+/// How an entry of `--configs` is trained: the controller's strategy, its Q-learning configuration (none for the
+/// supervisor) and the training cycles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Learner<'a> {
+    pub strategy: &'static str,
+    pub learning_config: Option<&'a str>,
+    pub cycle: &'static str,
+}
+
+/// `supervisor` (trained on UDDS, as the paper) and `supervisor-mix` (UDDS, HWFET and WLTC in turn) are the
+/// `supervisor` strategy; every other name is a Q-learning configuration trained on UDDS.
+pub fn learner(config: &str) -> Learner<'_> {
+    match config {
+        "supervisor" => Learner {
+            strategy: "supervisor",
+            learning_config: None,
+            cycle: "udds",
+        },
+        "supervisor-mix" => Learner {
+            strategy: "supervisor",
+            learning_config: None,
+            cycle: MIX,
+        },
+        other => Learner {
+            strategy: "qlearning",
+            learning_config: Some(other),
+            cycle: "udds",
+        },
+    }
+}
+
 #[derive(Debug, Clone, Args)]
 pub struct ReproduceArgs {
     /// Learning iterations per training [default: 5000, or 200 with --quick]
@@ -52,8 +87,13 @@ pub struct ReproduceArgs {
     /// A small setting for CI that exercises every step (200 iterations, 2 seeds)
     #[arg(long)]
     pub quick: bool,
-    /// Learning configurations to train, comma-separated
-    #[arg(long, default_value = "paper,learning", value_delimiter = ',')]
+    /// Learning configurations to train, comma-separated: Q-learning's (paper, learning), supervisor (trained on
+    /// UDDS), supervisor-mix (trained on UDDS, HWFET and WLTC in turn)
+    #[arg(
+        long,
+        default_value = "paper,learning,supervisor,supervisor-mix",
+        value_delimiter = ','
+    )]
     pub configs: Vec<String>,
     /// Worker threads of the training pool [default: the available cores]
     #[arg(long)]
@@ -117,7 +157,9 @@ fn model(plant: &PlantParams) -> Powertrain {
 
 fn system_with(args: &SystemArgs, config: &str) -> Result<LoadedSystem> {
     let mut a = args.clone();
-    a.set.push(format!("controller.learning_config={config}"));
+    if let Some(c) = learner(config).learning_config {
+        a.set.push(format!("controller.learning_config={c}"));
+    }
     crate::commands::load_system(&a)
 }
 
@@ -198,7 +240,8 @@ pub fn run(args: &ReproduceArgs) -> Result<Results> {
             plans.push((
                 ci,
                 TrainConfig {
-                    cycle: "udds".into(),
+                    strategy: learner(config).strategy.into(),
+                    cycle: learner(config).cycle.into(),
                     warm_start: ws.into(),
                     iterations,
                     seeds: seeds.clone(),
@@ -233,7 +276,7 @@ pub fn run(args: &ReproduceArgs) -> Result<Results> {
                 .join(cycle);
             let (_, e) = evaluate(
                 &systems[*ci],
-                setup("qlearning", &cfg.warm_start, "off", seed, &q),
+                setup(learner(config).strategy, &cfg.warm_start, "off", seed, &q),
                 cycle,
                 &dir,
             )?;
@@ -334,6 +377,10 @@ pub fn run(args: &ReproduceArgs) -> Result<Results> {
     results.seconds.total = t_all.elapsed().as_secs_f64();
     let sets = RunSet::new(&results);
     report::write(&results, &sets, &figs, out)?;
+    write_json(
+        &out.join("targets.json"),
+        &targets::targets(&results, &sets),
+    )?;
     write_json(
         &out.join("summary.json"),
         &report::summary_json(&results, &sets),

@@ -387,6 +387,10 @@ pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<
             .join(", ")
     );
 
+    md.push_str(&super::targets::markdown(
+        r,
+        &super::targets::targets(r, sets),
+    ));
     // Trace validity and the ranking.
     let _ = writeln!(md, "## Trace validity\n");
     let _ = writeln!(

@@ -40,7 +40,12 @@ pub const GREEDY_EVAL_EVERY: u64 = 10;
 /// What to train.
 #[derive(Debug, Clone)]
 pub struct TrainConfig {
-    /// Built-in cycle name or CSV path.
+    /// The controller's `strategy` of the training runs: `qlearning` (its `learning_config` decides which
+    /// configuration) or `supervisor`.
+    pub strategy: String,
+    /// Built-in cycle name or CSV path; several, comma-separated, are a mix: iteration i runs on cycle
+    /// `(i - 1) mod n` of the list (so a resumed training sees the same cycles), and the greedy evaluations of the
+    /// learning curve always run on the first.
     pub cycle: String,
     /// `cold`, `ecms` or `heuristic`.
     pub warm_start: String,
@@ -163,7 +168,8 @@ fn greedy_of(ep: &Episode) -> Greedy {
 
 struct Shared<'a> {
     cfg: &'a TrainConfig,
-    feed: &'a ReferenceFeed,
+    /// The training cycles (a mix when more than one); the greedy evaluations run on the first.
+    feeds: &'a [ReferenceFeed],
     curve: Mutex<CurveWriter>,
     progress: Progress,
     /// Wall time between commits of a seed's completed iterations.
@@ -180,7 +186,7 @@ fn train_seed(system: &mut System, st: &mut SeedState, sh: &Shared) -> Result<()
     }
     st.checkpoint.prepare()?;
     let setup = ControllerSetup {
-        strategy: "qlearning".into(),
+        strategy: cfg.strategy.clone(),
         warm_start: cfg.warm_start.clone(),
         learning: "train".into(),
         seed: i32::try_from(st.seed).map_err(|_| {
@@ -202,7 +208,8 @@ fn train_seed(system: &mut System, st: &mut SeedState, sh: &Shared) -> Result<()
         if sh.cancel.load(Ordering::Relaxed) {
             bail!("seed {}: stopped because another seed failed", st.seed);
         }
-        let ep = system.run_episode(sh.feed, &setup, None).map_err(|f| {
+        let feed = &sh.feeds[(st.iteration % sh.feeds.len() as u64) as usize];
+        let ep = system.run_episode(feed, &setup, None).map_err(|f| {
             f.error.context(format!(
                 "training seed {}, iteration {}",
                 st.seed,
@@ -261,7 +268,7 @@ fn train_seed(system: &mut System, st: &mut SeedState, sh: &Shared) -> Result<()
                     learning: "off".into(),
                     ..setup.clone()
                 };
-                let ev = system.run_episode(sh.feed, &eval, None).map_err(|f| {
+                let ev = system.run_episode(&sh.feeds[0], &eval, None).map_err(|f| {
                     f.error.context(format!(
                         "seed {}: greedy evaluation after iteration {}",
                         st.seed, st.iteration
@@ -438,7 +445,7 @@ struct Opened<'a> {
     sys: &'a LoadedSystem,
     cfg: &'a TrainConfig,
     t_start: Instant,
-    feed: ReferenceFeed,
+    feeds: Vec<ReferenceFeed>,
     curve_path: PathBuf,
     rows: Vec<Row>,
     committed: BTreeMap<u64, u64>,
@@ -462,8 +469,11 @@ impl<'a> Opened<'a> {
         if cfg.seeds.is_empty() {
             bail!("no seeds to train");
         }
-        let cycle = reference::load_cycle(&cfg.cycle)?;
-        let feed = ReferenceFeed::new(&cycle, STEP)?;
+        let feeds = cfg
+            .cycle
+            .split(',')
+            .map(|c| ReferenceFeed::new(&reference::load_cycle(c.trim())?, STEP))
+            .collect::<Result<Vec<_>>>()?;
         paths::output_dir(&cfg.out)?;
         // One training per folder at a time.
         let lock_path = cfg.out.join(".lock");
@@ -494,7 +504,7 @@ impl<'a> Opened<'a> {
             sys,
             cfg,
             t_start,
-            feed,
+            feeds,
             curve_path,
             rows,
             committed,
@@ -537,7 +547,7 @@ impl<'a> Opened<'a> {
             curve_path: self.curve_path.clone(),
             shared: Shared {
                 cfg,
-                feed: &self.feed,
+                feeds: &self.feeds,
                 curve: Mutex::new(CurveWriter::open(&self.curve_path)?),
                 progress: Progress::new(total, done, cfg.quiet),
                 commit_every,

@@ -1,0 +1,196 @@
+//! The targets a learned configuration is held to, stated as met or not met with the measurement, for every
+//! trained configuration of the report.
+//!
+//! Every figure is the ECMS start's: the mean over its seeds of the charge-balanced mpg with learning off after
+//! training, over the seeds whose balanced figure is valid (every run it is made of followed the trace). A target
+//! whose comparison figure is missing (a baseline off the trace, no balanced figure) is `not measurable`, never met.
+//!
+//! - Both plant modes: every run of the ECMS start followed the trace and its nominal run was charge-sustaining
+//!   (|NEC| <= 1 % of the fuel energy); the spread over seeds at the end is at most 1 % of the mean on every cycle;
+//!   the ECMS start reaches 99 % of its own converged economy in at most a third of the cold start's iterations
+//!   (the mean over seeds of the iterations to 99 % of each run's own smoothed final value).
+//! - `arbitration = hold` (the default plant mode): at or above predictive adaptive ECMS on every cycle, and at
+//!   least 98 % of the quasi-static DP bound on UDDS.
+//! - `arbitration = follow` (the paper's plant mode): at least 8 % above ECMS (S = 3) on UDDS, as the paper claims
+//!   (59.0 against 54.6), and at or above predictive adaptive ECMS on every cycle.
+
+use serde::Serialize;
+
+use super::analysis::{cycle_label, eval_stats, RunSet, ValidMean};
+use super::{Results, CYCLES};
+use hevsim_powertrain::params::Arbitration;
+
+/// One target of one configuration.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Target {
+    pub config: String,
+    pub target: String,
+    pub measured: String,
+    /// `None`: not measurable (a figure it needs is missing).
+    pub met: Option<bool>,
+}
+
+fn at_least(config: &str, target: String, ours: f64, bound: f64, what: &str) -> Target {
+    let measurable = ours.is_finite() && bound.is_finite();
+    Target {
+        config: config.into(),
+        target,
+        measured: if measurable {
+            format!(
+                "{ours:.3} against {what} {bound:.3} ({:+.2} %)",
+                100.0 * (ours / bound - 1.0)
+            )
+        } else {
+            format!("{ours:.3} against {what} {bound:.3}")
+        },
+        met: measurable.then_some(ours >= bound),
+    }
+}
+
+/// The targets of every configuration with an ECMS start in `r`.
+pub fn targets(r: &Results, sets: &RunSet) -> Vec<Target> {
+    let mut out = Vec::new();
+    let baseline = |name: &str, i: usize| {
+        r.baselines
+            .iter()
+            .find(|b| b.name == name)
+            .map_or(f64::NAN, |b| b.per_cycle[i].rankable_balanced_mpg())
+    };
+    for config in &r.configs {
+        let Some(tr) = r
+            .trained
+            .iter()
+            .find(|t| &t.config == config && t.warm_start == "ecms")
+        else {
+            continue;
+        };
+        let means: Vec<ValidMean> = (0..CYCLES.len())
+            .map(|i| ValidMean::balanced(&eval_stats(tr, i).runs))
+            .collect();
+        // Validity of every run.
+        let runs = tr.eval.iter().flatten().count();
+        let bad = tr
+            .eval
+            .iter()
+            .flatten()
+            .filter(|e| e.invalid() || !e.rankable_balanced_mpg().is_finite() || e.nec_flag)
+            .count();
+        out.push(Target {
+            config: config.clone(),
+            target: "every run followed the trace and was charge-sustaining".into(),
+            measured: format!("{} of {runs} runs did not", bad),
+            met: Some(bad == 0 && runs > 0),
+        });
+        // Spread over seeds.
+        let worst = means
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| m.runs > 1 && (m.sd / m.mean).is_finite())
+            .map(|(i, m)| (i, m.sd / m.mean))
+            .max_by(|a, b| a.1.total_cmp(&b.1));
+        out.push(Target {
+            config: config.clone(),
+            target: "spread over seeds at the end at most 1 % of the mean".into(),
+            measured: match worst {
+                Some((i, x)) => {
+                    format!("largest {:.2} % ({})", 100.0 * x, cycle_label(CYCLES[i].0))
+                }
+                None => "fewer than two valid seeds".into(),
+            },
+            met: worst.map(|(_, x)| x <= 0.01),
+        });
+        // Convergence of the ECMS start against the cold start.
+        let (cold, warm) = (
+            sets.get(config, "cold").and_then(|s| s.mean_to_99_of_own()),
+            sets.get(config, "ecms").and_then(|s| s.mean_to_99_of_own()),
+        );
+        out.push(Target {
+            config: config.clone(),
+            target: "ECMS start at 99 % of its converged economy in at most a third of the cold start's iterations"
+                .into(),
+            measured: match (cold, warm) {
+                (Some(c), Some(w)) => format!("ECMS start {w:.1}, cold start {c:.1} iterations"),
+                _ => "a start never converged".into(),
+            },
+            met: match (cold, warm) {
+                (Some(c), Some(w)) => Some(w <= c / 3.0),
+                _ => None,
+            },
+        });
+        match r.plant.arbitration {
+            Arbitration::Hold => {
+                for (i, (cycle, _)) in CYCLES.iter().enumerate() {
+                    out.push(at_least(
+                        config,
+                        format!(
+                            "{}: at or above predictive adaptive ECMS",
+                            cycle_label(cycle)
+                        ),
+                        means[i].mean,
+                        baseline("pecms", i),
+                        "predictive adaptive ECMS",
+                    ));
+                }
+                let dp = r.dp.first().map_or(f64::NAN, |d| d.model.corrected_mpg);
+                out.push(at_least(
+                    config,
+                    "UDDS: at least 98 % of the quasi-static DP bound".into(),
+                    means[0].mean,
+                    0.98 * dp,
+                    "98 % of the bound",
+                ));
+            }
+            Arbitration::Follow => {
+                out.push(at_least(
+                    config,
+                    "UDDS: at least 8 % above ECMS (S = 3)".into(),
+                    means[0].mean,
+                    1.08 * baseline("ecms", 0),
+                    "1.08 × ECMS",
+                ));
+                for (i, (cycle, _)) in CYCLES.iter().enumerate() {
+                    out.push(at_least(
+                        config,
+                        format!(
+                            "{}: at or above predictive adaptive ECMS",
+                            cycle_label(cycle)
+                        ),
+                        means[i].mean,
+                        baseline("pecms", i),
+                        "predictive adaptive ECMS",
+                    ));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The report's section.
+pub fn markdown(r: &Results, targets: &[Target]) -> String {
+    let mut md = format!(
+        "## Targets\n\nThe ECMS start of each configuration: mean over seeds of the charge-balanced mpg with learning \
+         off after training, plant mode `{}` (the targets of the other mode are in its own report: run with `--set \
+         plant.arbitration={}`).\n\n| configuration | target | measured | |\n|---|---|---|---|\n",
+        r.plant.arbitration.as_str(),
+        match r.plant.arbitration {
+            Arbitration::Hold => "follow",
+            Arbitration::Follow => "hold",
+        }
+    );
+    for t in targets {
+        md.push_str(&format!(
+            "| `{}` | {} | {} | {} |\n",
+            t.config,
+            t.target,
+            t.measured,
+            match t.met {
+                Some(true) => "met",
+                Some(false) => "NOT met",
+                None => "not measurable",
+            }
+        ));
+    }
+    md.push('\n');
+    md
+}
