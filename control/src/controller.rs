@@ -31,6 +31,7 @@ use crate::learning::{Episode, LearningState, NextRun, WarmStart};
 use crate::pecms::PecmsParams;
 use crate::qtable::Transition;
 use crate::strategy::{Constructor, Strategy, StrategyInputs, StrategyKind};
+use crate::supervisor::SupervisorConfig;
 
 /// Whether runs learn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -100,6 +101,8 @@ pub struct Settings {
     pub aecms: AecmsParams,
     /// The predictor of predictive adaptive ECMS (used by `strategy = Pecms` only).
     pub pecms: PecmsParams,
+    /// The `supervisor` strategy's settings (its law is [`Settings::aecms`], its file `qtable_path`).
+    pub supervisor: SupervisorConfig,
 }
 
 impl Default for Settings {
@@ -118,6 +121,7 @@ impl Default for Settings {
             model: None,
             aecms: AecmsParams::default(),
             pecms: PecmsParams::default(),
+            supervisor: SupervisorConfig::default(),
         }
     }
 }
@@ -138,6 +142,7 @@ impl fmt::Debug for Settings {
             .field("model", &self.model.as_ref().map(|_| "<PowertrainModel>"))
             .field("aecms", &self.aecms)
             .field("pecms", &self.pecms)
+            .field("supervisor", &self.supervisor)
             .finish()
     }
 }
@@ -176,6 +181,12 @@ pub enum RunKind {
     Aecms,
     /// `strategy = Pecms`: predictive adaptive ECMS on the fine grid.
     Pecms,
+    /// `strategy = Supervisor`, training: an exploration run (ε-greedy on the margins).
+    SupervisorExploration,
+    /// `strategy = Supervisor`, training: the ECMS start's first run (adaptive ECMS, every margin priced).
+    SupervisorWarmStart,
+    /// `strategy = Supervisor`, `learning = Off`: greedy on the table.
+    SupervisorEvaluation,
 }
 
 impl RunKind {
@@ -188,11 +199,15 @@ impl RunKind {
             RunKind::Ecms => "ecms",
             RunKind::Aecms => "aecms",
             RunKind::Pecms => "pecms",
+            RunKind::SupervisorExploration => "supervisor_exploration",
+            RunKind::SupervisorWarmStart => "supervisor_warm_start",
+            RunKind::SupervisorEvaluation => "supervisor_evaluation",
         }
     }
 
     /// Integer code of the FMU's `run_kind` output: 0 exploration, 1 greedy, 2 ECMS warm start, 3 evaluation
-    /// (learning off), 4 ECMS baseline, 5 adaptive ECMS, 6 predictive adaptive ECMS.
+    /// (learning off), 4 ECMS baseline, 5 adaptive ECMS, 6 predictive adaptive ECMS, 7 supervisor exploration,
+    /// 8 supervisor ECMS start, 9 supervisor evaluation.
     pub const fn code(self) -> i32 {
         match self {
             RunKind::Exploration => 0,
@@ -202,11 +217,14 @@ impl RunKind {
             RunKind::Ecms => 4,
             RunKind::Aecms => 5,
             RunKind::Pecms => 6,
+            RunKind::SupervisorExploration => 7,
+            RunKind::SupervisorWarmStart => 8,
+            RunKind::SupervisorEvaluation => 9,
         }
     }
 
     /// Every run kind, in code order.
-    pub const ALL: [RunKind; 7] = [
+    pub const ALL: [RunKind; 10] = [
         RunKind::Exploration,
         RunKind::Greedy,
         RunKind::EcmsWarmStart,
@@ -214,6 +232,9 @@ impl RunKind {
         RunKind::Ecms,
         RunKind::Aecms,
         RunKind::Pecms,
+        RunKind::SupervisorExploration,
+        RunKind::SupervisorWarmStart,
+        RunKind::SupervisorEvaluation,
     ];
 
     /// The run kind of a `run_kind` output code (the inverse of [`Self::code`]), for masters that read it.
@@ -225,7 +246,11 @@ impl RunKind {
     pub fn is_learning(self) -> bool {
         matches!(
             self,
-            RunKind::Exploration | RunKind::Greedy | RunKind::EcmsWarmStart
+            RunKind::Exploration
+                | RunKind::Greedy
+                | RunKind::EcmsWarmStart
+                | RunKind::SupervisorExploration
+                | RunKind::SupervisorWarmStart
         )
     }
 }
@@ -360,10 +385,12 @@ fn validate(settings: Settings) -> Result<(StrategyKind, StrategyInputs), Contro
         model,
         aecms,
         pecms,
+        supervisor,
     } = settings;
     config.validate()?;
     aecms.validate()?;
     pecms.validate()?;
+    supervisor.validate()?;
     if config.n_states() > u32::MAX as usize || config.n_actions() > u32::MAX as usize {
         return Err(ControlError::setting(
             "config",
@@ -433,6 +460,7 @@ fn validate(settings: Settings) -> Result<(StrategyKind, StrategyInputs), Contro
             model,
             aecms,
             pecms,
+            supervisor,
         },
     ))
 }
@@ -581,6 +609,7 @@ impl Controller {
             final_obs.soc,
         );
         self.close_transition(final_obs, s as u32);
+        self.strategy.observe_final(final_obs);
         let run_iteration = self.strategy.run_iteration();
         self.in_episode = false;
         self.run_kind = None;
@@ -605,8 +634,8 @@ impl Controller {
             accepted: outcome.accepted,
             iteration_completed: outcome.iteration_completed,
             r_tot: learning.r_tot,
-            iteration: learning.iteration,
-            updates: learning.updates,
+            iteration: self.iteration(),
+            updates: self.updates(),
             next_run: learning.next_run,
             saved: outcome.saved,
         })
@@ -652,11 +681,17 @@ impl Controller {
 
     /// Completed Table 2 iterations.
     pub fn iteration(&self) -> u64 {
+        if let Some((iteration, _)) = self.strategy.progress() {
+            return iteration;
+        }
         self.learning_state().iteration
     }
 
     /// Accepted experiences.
     pub fn updates(&self) -> u64 {
+        if let Some((_, updates)) = self.strategy.progress() {
+            return updates;
+        }
         self.learning_state().updates
     }
 

@@ -33,7 +33,6 @@ pub mod rng;
 pub mod strategy;
 pub mod supervisor;
 pub mod supervisor_file;
-pub mod supervisor_runtime;
 
 pub use aecms::{AdaptiveEcms, AecmsParams};
 pub use config::{AlphaSchedule, EcmsWarm, ExperienceFilter, QConfig, StateSpace, MPH_TO_MPS};

@@ -14,6 +14,7 @@
 #![allow(non_snake_case)] // the library is named after the modelIdentifier, as FMI requires
 
 use hevsim_control::closed_loop;
+use hevsim_control::supervisor::SupervisorConfig;
 use hevsim_control::{
     AecmsParams, AlphaSchedule, Controller, EpisodeSummary, LearningMode, Observation, PecmsParams,
     QConfig, Settings, StrategyKind, WarmStart,
@@ -48,6 +49,12 @@ struct Parameters {
     ecms_electric_candidate: bool,
     aecms_electric_candidate: bool,
     qtable_sync: bool,
+    supervisor_margins: String,
+    supervisor_speed_edges: String,
+    supervisor_demand_edges: String,
+    supervisor_epsilon_last_iteration: i32,
+    supervisor_search_iterations: i32,
+    supervisor_warm_visits: i32,
     reals: Reals,
     /// The learning-configuration Reals ([`PRESET_REALS`]) the importer set since instantiation.
     explicit: Vec<u32>,
@@ -94,6 +101,8 @@ struct Reals {
     s_chg: f64,
     eta_dis: f64,
     eta_chg: f64,
+    supervisor_epsilon0: f64,
+    supervisor_epsilon_half_life: f64,
 }
 
 #[derive(Clone, Copy, Default)]
@@ -138,6 +147,8 @@ fn real_field(x: &mut Reals, r: u32) -> Option<&mut f64> {
         vr::PECMS_SPEED_HORIZON => &mut x.pecms.speed_horizon,
         vr::PECMS_DEMAND_HORIZON => &mut x.pecms.demand_horizon,
         vr::PECMS_DEMAND_MAX => &mut x.pecms.demand_max,
+        vr::SUPERVISOR_EPSILON0 => &mut x.supervisor_epsilon0,
+        vr::SUPERVISOR_EPSILON_HALF_LIFE => &mut x.supervisor_epsilon_half_life,
         _ => return None,
     })
 }
@@ -224,11 +235,51 @@ impl ControllerFmu {
                 demand_horizon_s: x.pecms.demand_horizon,
                 demand_max_nm: x.pecms.demand_max,
             },
+            supervisor: self.supervisor_config()?,
             ..Settings::default()
         };
         // The reward's heating value and the ECMS model are the plant's (its powertrain constants as set here).
         closed_loop::for_plant(&mut settings, &self.powertrain, model);
         Ok(settings)
+    }
+
+    /// The `supervisor` settings from their parameters (checked whatever the strategy, so a bad value is reported
+    /// where it was set).
+    fn supervisor_config(&self) -> Result<SupervisorConfig, String> {
+        let p = &self.p;
+        let list = |name: &str, text: &str| -> Result<Vec<f64>, String> {
+            text.split(',')
+                .map(|x| x.trim())
+                .filter(|x| !x.is_empty())
+                .map(|x| {
+                    x.parse::<f64>().map_err(|_| {
+                        format!("{name} = {text:?}: {x:?} is not a number (expected comma-separated numbers)")
+                    })
+                })
+                .collect()
+        };
+        let count = |name: &str, v: i32| -> Result<u64, String> {
+            u64::try_from(v).map_err(|_| format!("{name} = {v}: must be >= 0"))
+        };
+        let c = SupervisorConfig {
+            margins_nm: list("supervisor_margins", &p.supervisor_margins)?,
+            speed_edges_mps: list("supervisor_speed_edges", &p.supervisor_speed_edges)?,
+            demand_edges_nm: list("supervisor_demand_edges", &p.supervisor_demand_edges)?,
+            epsilon0: p.reals.supervisor_epsilon0,
+            epsilon_half_life: p.reals.supervisor_epsilon_half_life,
+            epsilon_last_iteration: count(
+                "supervisor_epsilon_last_iteration",
+                p.supervisor_epsilon_last_iteration,
+            )?,
+            warm_visits: count("supervisor_warm_visits", p.supervisor_warm_visits)?,
+            search_iterations: count(
+                "supervisor_search_iterations",
+                p.supervisor_search_iterations,
+            )? as usize,
+            ..SupervisorConfig::default()
+        };
+        c.validate().map_err(|e| e.to_string())?;
+        Ok(c)
     }
 
     fn string_field(&mut self, r: u32) -> Option<&mut String> {
@@ -240,6 +291,9 @@ impl ControllerFmu {
             vr::LEARNING_CONFIG => &mut p.learning_config,
             vr::QTABLE_PATH => &mut p.qtable_path,
             vr::MAPS_DIR => &mut p.maps_dir,
+            vr::SUPERVISOR_MARGINS => &mut p.supervisor_margins,
+            vr::SUPERVISOR_SPEED_EDGES => &mut p.supervisor_speed_edges,
+            vr::SUPERVISOR_DEMAND_EDGES => &mut p.supervisor_demand_edges,
             _ => return None,
         })
     }
@@ -321,13 +375,25 @@ impl Model for ControllerFmu {
                 .or(self.summary.as_ref().map(|s| s.run))
                 .map_or(-1, |k| k.code()),
             vr::SEED => self.p.seed,
+            vr::SUPERVISOR_EPSILON_LAST_ITERATION => self.p.supervisor_epsilon_last_iteration,
+            vr::SUPERVISOR_SEARCH_ITERATIONS => self.p.supervisor_search_iterations,
+            vr::SUPERVISOR_WARM_VISITS => self.p.supervisor_warm_visits,
             _ => pt::get_integer(&self.powertrain, r).unwrap_or(0),
         }
     }
 
     fn set_integer(&mut self, r: u32, v: i32) -> Result<(), String> {
-        if r == vr::SEED {
-            self.p.seed = v;
+        let field = match r {
+            vr::SEED => Some(&mut self.p.seed),
+            vr::SUPERVISOR_EPSILON_LAST_ITERATION => {
+                Some(&mut self.p.supervisor_epsilon_last_iteration)
+            }
+            vr::SUPERVISOR_SEARCH_ITERATIONS => Some(&mut self.p.supervisor_search_iterations),
+            vr::SUPERVISOR_WARM_VISITS => Some(&mut self.p.supervisor_warm_visits),
+            _ => None,
+        };
+        if let Some(f) = field {
+            *f = v;
             return Ok(());
         }
         pt::set_integer(&mut self.powertrain, r, v)
@@ -368,6 +434,9 @@ impl Model for ControllerFmu {
             vr::LEARNING_CONFIG => p.learning_config.clone(),
             vr::QTABLE_PATH => p.qtable_path.clone(),
             vr::MAPS_DIR => p.maps_dir.clone(),
+            vr::SUPERVISOR_MARGINS => p.supervisor_margins.clone(),
+            vr::SUPERVISOR_SPEED_EDGES => p.supervisor_speed_edges.clone(),
+            vr::SUPERVISOR_DEMAND_EDGES => p.supervisor_demand_edges.clone(),
             _ => pt::get_string(&self.powertrain, r).unwrap_or("").to_owned(),
         }
     }
@@ -502,6 +571,33 @@ mod tests {
             matches!(md.by_name("strategy").unwrap().start, hevsim_fmi2::variables::Start::String(s) if s == default),
             "the start value of strategy is not {default}"
         );
+    }
+
+    #[test]
+    fn supervisor_parameters_start_at_its_defaults_and_bad_values_name_the_parameter() {
+        let mut m = fmu();
+        assert_eq!(m.supervisor_config().unwrap(), SupervisorConfig::default());
+        m.set_string(vr::SUPERVISOR_MARGINS, "0, 15, x").unwrap();
+        let e = m.supervisor_config().unwrap_err();
+        assert!(
+            e.contains("supervisor_margins") && e.contains("\"x\""),
+            "{e}"
+        );
+        m.set_string(vr::SUPERVISOR_MARGINS, "5,15").unwrap();
+        let e = m.supervisor_config().unwrap_err();
+        assert!(e.contains("supervisor_margins") && e.contains('5'), "{e}");
+        m.set_string(vr::SUPERVISOR_MARGINS, "0,15").unwrap();
+        m.set_integer(vr::SUPERVISOR_WARM_VISITS, -1).unwrap();
+        let e = m.supervisor_config().unwrap_err();
+        assert!(e.contains("supervisor_warm_visits = -1"), "{e}");
+        m.set_integer(vr::SUPERVISOR_WARM_VISITS, 3).unwrap();
+        m.set_string(vr::STRATEGY, "supervisor").unwrap();
+        let maps = concat!(env!("CARGO_MANIFEST_DIR"), "/../data/maps");
+        m.set_string(vr::MAPS_DIR, maps).unwrap();
+        let st = m.settings().unwrap();
+        assert_eq!(st.strategy, StrategyKind::Supervisor);
+        assert_eq!(st.supervisor.margins_nm, vec![0.0, 15.0]);
+        assert_eq!(st.supervisor.warm_visits, 3);
     }
 
     #[test]

@@ -28,7 +28,7 @@ variables! {
         ITERATION = 14 => Var::integer("iteration").output().desc("Learning iterations completed (in the Q-table file)"),
         UPDATES = 15 => Var::integer("updates").output().desc("Exploration runs accepted by the experience evaluation"),
         RUN_KIND = 16 => Var::integer("run_kind").output()
-            .desc("What this run is: 0 exploration, 1 greedy (sets R_tot), 2 ECMS warm start, 3 evaluation (learning off), 4 ECMS baseline, 5 adaptive ECMS, 6 predictive adaptive ECMS"),
+            .desc("What this run is: 0 exploration, 1 greedy (sets R_tot), 2 ECMS warm start, 3 evaluation (learning off), 4 ECMS baseline, 5 adaptive ECMS, 6 predictive adaptive ECMS, 7 supervisor exploration, 8 supervisor ECMS start, 9 supervisor evaluation (learning off)"),
         IMPROVING = 17 => Var::boolean("improving").output()
             .desc("episode_return > r_tot: at the end of an exploration run, whether it will update Q"),
         Q_UPDATED = 18 => Var::boolean("q_updated").output()
@@ -36,7 +36,7 @@ variables! {
         NEXT_RUN_GREEDY = 19 => Var::boolean("next_run_greedy").output()
             .desc("After fmi2Terminate: the next run is the greedy run of this iteration"),
         STRATEGY = 300 => Var::string("strategy").parameter().start_string("qlearning")
-            .desc("qlearning, ecms (ECMS baseline on a 1 N.m grid), aecms (adaptive ECMS, SOC feedback) or pecms (predictive adaptive ECMS: aecms at the coming step's predicted speed and demand)"),
+            .desc("qlearning, ecms (ECMS baseline on a 1 N.m grid), aecms (adaptive ECMS, SOC feedback), pecms (predictive adaptive ECMS: aecms at the coming step's predicted speed and demand) or supervisor (adaptive ECMS with a learned EM margin on its electric steps; file: qtable_path)"),
         WARM_START = 301 => Var::string("warm_start").parameter().start_string("cold")
             .desc("Q-learning initialisation: cold, ecms or heuristic"),
         LEARNING = 302 => Var::string("learning").parameter().start_string("train")
@@ -86,6 +86,22 @@ variables! {
             .desc("Predictive adaptive ECMS: how far ahead the torque demand's last change is extrapolated (a quarter of the step: the driver's demand partly reverses from one step to the next)"),
         PECMS_DEMAND_MAX = 325 => Var::real("pecms_demand_max").parameter().unit("N.m").start_real(400.0).range(1e-6, 1e5)
             .desc("Predictive adaptive ECMS: a rising predicted demand is capped here (the plant's full-accelerator demand torque_ref); never below the observed demand"),
+        SUPERVISOR_MARGINS = 326 => Var::string("supervisor_margins").parameter().start_string("0,10,20,40,80,160")
+            .desc("supervisor: the actions, EM torque margins [N.m] above adaptive ECMS's electric torque, comma-separated, increasing, the first 0"),
+        SUPERVISOR_SPEED_EDGES = 327 => Var::string("supervisor_speed_edges").parameter().start_string("5,15")
+            .desc("supervisor: upper edges of the state's speed bins [m/s], comma-separated, increasing"),
+        SUPERVISOR_DEMAND_EDGES = 328 => Var::string("supervisor_demand_edges").parameter().start_string("20,40,60,80,110,150,200")
+            .desc("supervisor: upper edges of the state's torque-demand bins [N.m], comma-separated, increasing"),
+        SUPERVISOR_EPSILON0 = 329 => Var::real("supervisor_epsilon0").parameter().start_real(0.2).range(0.0, 1.0)
+            .desc("supervisor: exploration rate of iteration 1, halved every supervisor_epsilon_half_life iterations"),
+        SUPERVISOR_EPSILON_HALF_LIFE = 330 => Var::real("supervisor_epsilon_half_life").parameter().start_real(50.0).range(1e-6, 1e9)
+            .desc("supervisor: iterations over which the exploration rate halves"),
+        SUPERVISOR_EPSILON_LAST_ITERATION = 331 => Var::integer("supervisor_epsilon_last_iteration").parameter().start_integer(400).min(0.0)
+            .desc("supervisor: the last iteration that explores (none after it, so the greedy economy settles)"),
+        SUPERVISOR_SEARCH_ITERATIONS = 332 => Var::integer("supervisor_search_iterations").parameter().start_integer(12).range(1.0, 64.0)
+            .desc("supervisor: golden-section iterations of its ECMS search over the EM command"),
+        SUPERVISOR_WARM_VISITS = 333 => Var::integer("supervisor_warm_visits").parameter().start_integer(1).min(0.0)
+            .desc("supervisor: visits the ECMS warm start's model prices count as"),
     }
 }
 

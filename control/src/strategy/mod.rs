@@ -19,6 +19,7 @@
 
 mod ecms_family;
 mod q_learning;
+mod supervisor;
 
 use std::fmt;
 use std::path::PathBuf;
@@ -32,11 +33,13 @@ use crate::error::ControlError;
 use crate::learning::{LearningState, WarmStart};
 use crate::pecms::{PecmsParams, Prediction};
 use crate::qtable::Transition;
+use crate::supervisor::SupervisorConfig;
 
 pub use ecms_family::{
     AdaptiveEcmsStrategy, Chooser, EcmsStrategy, ModelBased, PredictiveEcmsStrategy,
 };
 pub use q_learning::QLearningStrategy;
+pub use supervisor::SupervisorStrategy;
 
 /// The action a strategy chose for the coming step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -109,6 +112,16 @@ pub trait Strategy {
     fn prediction(&self) -> Option<Prediction> {
         None
     }
+
+    /// (completed iterations, updates) of a strategy that learns without a [`LearningState`] (its own file);
+    /// `None`: the shell reports those of [`Self::learning_state`].
+    fn progress(&self) -> Option<(u64, u64)> {
+        None
+    }
+
+    /// The run's final observation, before [`Self::finish_episode`], for a strategy that prices its decisions from
+    /// the step means itself.
+    fn observe_final(&mut self, _obs: &Observation) {}
 }
 
 /// Everything a strategy's constructor may use: the [`Settings`](crate::Settings) without the strategy's name,
@@ -127,6 +140,7 @@ pub struct StrategyInputs {
     pub model: Option<Box<dyn PowertrainModel + Send>>,
     pub aecms: AecmsParams,
     pub pecms: PecmsParams,
+    pub supervisor: SupervisorConfig,
 }
 
 /// Builds a strategy from its inputs.
@@ -145,7 +159,7 @@ pub struct StrategyEntry {
 }
 
 /// Every strategy, in [`StrategyKind`] order.
-pub const REGISTRY: [StrategyEntry; 4] = [
+pub const REGISTRY: [StrategyEntry; 5] = [
     StrategyEntry {
         kind: StrategyKind::QLearning,
         name: "qlearning",
@@ -179,6 +193,17 @@ pub const REGISTRY: [StrategyEntry; 4] = [
         needs_model: true,
         build: PredictiveEcmsStrategy::build,
     },
+    StrategyEntry {
+        kind: StrategyKind::Supervisor,
+        name: "supervisor",
+        run_kinds: &[
+            RunKind::SupervisorExploration,
+            RunKind::SupervisorWarmStart,
+            RunKind::SupervisorEvaluation,
+        ],
+        needs_model: true,
+        build: SupervisorStrategy::build,
+    },
 ];
 
 /// Which supervisory strategy runs: the name users set. Its name, run kinds and constructor are its
@@ -193,15 +218,18 @@ pub enum StrategyKind {
     Aecms,
     /// Predictive adaptive ECMS: adaptive ECMS at the predicted speed and demand of the coming step.
     Pecms,
+    /// Adaptive ECMS with a learned EM margin on its electric steps ([`crate::supervisor`]).
+    Supervisor,
 }
 
 impl StrategyKind {
     /// Every strategy, in registry order.
-    pub const ALL: [StrategyKind; 4] = [
+    pub const ALL: [StrategyKind; 5] = [
         StrategyKind::QLearning,
         StrategyKind::Ecms,
         StrategyKind::Aecms,
         StrategyKind::Pecms,
+        StrategyKind::Supervisor,
     ];
 
     /// Its registry entry.
@@ -268,7 +296,7 @@ mod tests {
         assert_eq!(names.len(), REGISTRY.len());
         let err = "dqn".parse::<StrategyKind>().unwrap_err().to_string();
         assert!(
-            err.contains("\"qlearning\", \"ecms\", \"aecms\" or \"pecms\""),
+            err.contains("\"qlearning\", \"ecms\", \"aecms\", \"pecms\" or \"supervisor\""),
             "{err}"
         );
     }

@@ -13,8 +13,8 @@ use crate::system::ControllerSetup;
 
 #[derive(Debug, Clone, Args)]
 pub struct EvaluateArgs {
-    /// The Q table (e.g. DIR/qtable_seed1.json of `hevsim train`); its learning configuration, warm start and seed
-    /// come from the file (a --set that contradicts it is an error)
+    /// The Q table or supervisor file (e.g. DIR/qtable_seed1.json of `hevsim train`); its strategy, learning
+    /// configuration, warm start and seed come from the file (a --set that contradicts it is an error)
     #[arg(long, value_name = "FILE.json")]
     pub qtable: PathBuf,
     /// Drive cycle: udds, hwfet, wltc (= wltc_class3b), or a time_s,speed_mps CSV file
@@ -44,7 +44,7 @@ pub fn run(args: &EvaluateArgs) -> Result<Summary> {
         &RunRequest {
             cycle: &args.cycle,
             setup: ControllerSetup {
-                strategy: "qlearning".into(),
+                strategy: recorded.strategy.into(),
                 warm_start: recorded.warm_start.clone(),
                 learning: "off".into(),
                 seed: recorded.seed,

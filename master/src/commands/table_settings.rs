@@ -13,7 +13,17 @@
 
 use std::path::Path;
 
+use hevsim_control::supervisor_file::{self, SupervisorState};
 use hevsim_control::{persist, AlphaSchedule, LearningState, QConfig};
+
+/// Whether `path` holds a `supervisor` file (its `format`), read before the file's full check so that each format
+/// reports its own errors.
+fn is_supervisor_file(path: &Path) -> bool {
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|v| v.get("format").and_then(|f| f.as_str()) == Some(supervisor_file::FORMAT))
+}
 
 use crate::bail;
 use crate::error::{Error, Result};
@@ -45,6 +55,8 @@ impl Recorded {
 /// What a Q-table file fixes for its evaluation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TableSettings {
+    /// The controller's strategy the file belongs to: `qlearning`, or `supervisor` for a supervisor file.
+    pub strategy: &'static str,
     /// Controller parameters, in the order they are applied.
     pub parameters: Vec<(&'static str, Recorded)>,
     pub warm_start: String,
@@ -55,8 +67,70 @@ impl TableSettings {
     /// Reads the file's settings. Errors name the file (unreadable, not a Q table, a seed the controller's Integer
     /// parameter cannot hold, a configuration the controller's parameters cannot reproduce).
     pub fn read(path: &Path) -> Result<TableSettings> {
+        if is_supervisor_file(path) {
+            let st = supervisor_file::load(path).map_err(|e| Error::new(e.to_string()))?;
+            return Self::of_supervisor(&st).map_err(|e| e.context(path.display()));
+        }
         let st = persist::load(path).map_err(|e| Error::new(e.to_string()))?;
         Self::of(&st).map_err(|e| e.context(path.display()))
+    }
+
+    /// The settings of a `supervisor` file: its configuration, its adaptive law, start and seed.
+    pub fn of_supervisor(st: &SupervisorState) -> Result<TableSettings> {
+        let c = &st.config;
+        let list = |xs: &[f64]| {
+            Recorded::Text(
+                xs.iter()
+                    .map(|x| format!("{x:?}"))
+                    .collect::<Vec<_>>()
+                    .join(","),
+            )
+        };
+        let l = &st.law;
+        let parameters = vec![
+            ("supervisor_margins", list(&c.margins_nm)),
+            ("supervisor_speed_edges", list(&c.speed_edges_mps)),
+            ("supervisor_demand_edges", list(&c.demand_edges_nm)),
+            ("supervisor_epsilon0", Recorded::Real(c.epsilon0)),
+            (
+                "supervisor_epsilon_half_life",
+                Recorded::Real(c.epsilon_half_life),
+            ),
+            (
+                "supervisor_epsilon_last_iteration",
+                Recorded::Text(c.epsilon_last_iteration.to_string()),
+            ),
+            (
+                "supervisor_search_iterations",
+                Recorded::Text(c.search_iterations.to_string()),
+            ),
+            (
+                "supervisor_warm_visits",
+                Recorded::Text(c.warm_visits.to_string()),
+            ),
+            ("aecms_soc_target", Recorded::Real(l.soc_target)),
+            ("aecms_kp", Recorded::Real(l.kp)),
+            ("aecms_ki", Recorded::Real(l.ki)),
+            ("aecms_s0", Recorded::Real(l.s0)),
+            ("aecms_s_min", Recorded::Real(l.s_min)),
+            ("aecms_s_max", Recorded::Real(l.s_max)),
+            (
+                "aecms_electric_candidate",
+                Recorded::Text(l.electric_candidate.to_string()),
+            ),
+        ];
+        let Ok(seed) = i32::try_from(st.seed) else {
+            bail!(
+                "was learned with seed {}, which the controller's Integer parameter `seed` cannot hold",
+                st.seed
+            );
+        };
+        Ok(TableSettings {
+            strategy: "supervisor",
+            parameters,
+            warm_start: st.warm_start.as_str().to_string(),
+            seed,
+        })
     }
 
     /// The settings of a learning state (see [`TableSettings::read`]).
@@ -83,6 +157,7 @@ impl TableSettings {
             );
         };
         Ok(TableSettings {
+            strategy: "qlearning",
             parameters,
             warm_start: st.warm_start.as_str().to_string(),
             seed,

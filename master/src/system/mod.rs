@@ -64,6 +64,8 @@ pub mod run_kind {
     pub const EXPLORATION: i32 = RunKind::Exploration.code();
     pub const GREEDY: i32 = RunKind::Greedy.code();
     pub const ECMS_WARM_START: i32 = RunKind::EcmsWarmStart.code();
+    pub const SUPERVISOR_EXPLORATION: i32 = RunKind::SupervisorExploration.code();
+    pub const SUPERVISOR_WARM_START: i32 = RunKind::SupervisorWarmStart.code();
 
     /// The name of a code (`"unknown"` for a code no run kind has).
     pub fn name(code: i32) -> &'static str {

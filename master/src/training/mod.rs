@@ -229,7 +229,10 @@ fn train_seed(system: &mut System, st: &mut SeedState, sh: &Shared) -> Result<()
             );
         }
         match r.run_kind {
-            run_kind::EXPLORATION | run_kind::ECMS_WARM_START => {
+            run_kind::EXPLORATION
+            | run_kind::ECMS_WARM_START
+            | run_kind::SUPERVISOR_EXPLORATION
+            | run_kind::SUPERVISOR_WARM_START => {
                 exploration = Some((r.episode_return, r.q_updated));
             }
             run_kind::GREEDY => st.greedy = Some(greedy_of(&ep)),
@@ -256,7 +259,10 @@ fn train_seed(system: &mut System, st: &mut SeedState, sh: &Shared) -> Result<()
             // GREEDY_EVAL_EVERY and at the last; carried forward in between.
             let no_greedy_follows = matches!(
                 r.run_kind,
-                run_kind::EXPLORATION | run_kind::ECMS_WARM_START
+                run_kind::EXPLORATION
+                    | run_kind::ECMS_WARM_START
+                    | run_kind::SUPERVISOR_EXPLORATION
+                    | run_kind::SUPERVISOR_WARM_START
             ) && r.q_updated
                 && !r.next_run_greedy;
             if no_greedy_follows
