@@ -109,6 +109,10 @@ pub fn targets(r: &Results, sets: &RunSet) -> Vec<Target> {
             target: "ECMS start at 99 % of its converged economy in at most a third of the cold start's iterations"
                 .into(),
             measured: match (cold, warm) {
+                (Some(c), Some(w)) if c <= 1.0 => format!(
+                    "ECMS start {w:.1}, cold start {c:.1} iterations: the cold start is converged from its first \
+                     iteration, there is nothing to reduce"
+                ),
                 (Some(c), Some(w)) => format!("ECMS start {w:.1}, cold start {c:.1} iterations"),
                 _ => "a start never converged".into(),
             },
