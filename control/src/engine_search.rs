@@ -1,17 +1,18 @@
-//! ECMS in a real-time budget: the equivalent fuel rate minimised by a golden-section search over the EM command
-//! of the engine-on range, plus the two points a search cannot find (EM 0 and the electric torque), instead of a
-//! scan of a 1 N.m grid.
+//! ECMS within a real-time budget: the equivalent fuel rate minimised by a golden-section search over the EM command
+//! of the engine-on range, plus the points a search cannot find, instead of a scan of a 1 N.m grid.
 //!
-//! The 1 N.m grid of [`crate::ecms`] evaluates 352 operating points per step, which takes several microseconds: too
-//! slow for a supervisor whose step must stay below a microsecond. With the engine running, the equivalent fuel rate
-//! of the shipped powertrain is unimodal in the EM command over the span (the engine's fuel rate grows about
-//! linearly with its torque at a given speed, the battery's equivalent fuel is convex in its power), so a
-//! golden-section search finds the minimum of that range to a fraction of a N.m in [`DEFAULT_ITERATIONS`] + 2
-//! evaluations, after cutting the range at the command that leaves the engine its full load (below it the plant
-//! raises the EM, so every command there is the same operating point). The engine-off point (the electric torque, where the engine's fuel rate drops to zero) and EM 0 are
-//! evaluated as candidates of their own. Selection between the three follows the rule of [`crate::ecms`]: a
-//! candidate that meets the driver's demand beats one that does not, then the smaller shortfall of wheel force,
-//! then the lower equivalent fuel rate, then the lower |torque|.
+//! The 1 N.m grid of [`crate::ecms`] evaluates 352 operating points per step: far too many for a supervisor whose
+//! step must stay below a microsecond. With the engine running, the equivalent fuel rate of the shipped powertrain
+//! is unimodal in the EM command (the engine's fuel rate grows about linearly with its torque at a given speed, the
+//! battery's equivalent fuel is convex in its power), so a golden-section search, finished by one parabolic step,
+//! finds the minimum of that range to a fraction of a N.m in [`DEFAULT_ITERATIONS`] + 3 evaluations. The range is
+//! cut at the command that leaves the engine its full load: below it the plant raises the EM until it gives the
+//! rest, so every command there is the same operating point, a plateau a golden search would wander along.
+//!
+//! Candidates of their own: EM 0, the electric torque (engine off, where the engine's fuel rate drops to zero) and
+//! the engine at full load. Selection follows the rule of [`crate::ecms`]: a candidate that meets the driver's
+//! demand beats one that does not, then the smaller shortfall of wheel force, then the lower equivalent fuel rate,
+//! then the lower |torque|.
 //!
 //! Where the cost is not unimodal (a plant model with a very irregular fuel map) the search still returns a
 //! feasible local minimum of the engine-on range; [`crate::ecms::Ecms`] remains the exhaustive reference.
@@ -20,11 +21,11 @@ use crate::ecms::{Candidate, PowertrainModel};
 use crate::error::ControlError;
 use crate::reward::RewardParams;
 
-/// Golden-section iterations after the two initial points: the engine-on range shrinks by 0.618^14 (to about
-/// 0.1 N.m of 350), and the best point evaluated is kept. 12 + 2 + up to 3 candidates = at most 17 model
-/// evaluations per step. Fewer iterations move the charge-balanced economy of the shipped cycles by a few
-/// hundredths of a percent either way (README, "The `supervisor` configuration").
-pub const DEFAULT_ITERATIONS: usize = 12;
+/// Golden-section iterations after the two initial points, followed by one parabolic step: at most 2 + 8 + 1
+/// evaluations of the engine-on range and 3 candidates of their own per step, within the real-time budget of a
+/// step. More iterations buy hundredths of a percent of economy for a longer step (README, "The `supervisor`
+/// strategy").
+pub const DEFAULT_ITERATIONS: usize = 8;
 
 /// 1/φ.
 const INV_PHI: f64 = 0.618_033_988_749_894_9;
@@ -74,6 +75,24 @@ fn keep_lower(k1: f64, k2: f64, x1: f64) -> bool {
     } else {
         !k1.is_finite() && x1 >= 0.0
     }
+}
+
+/// The vertex of the parabola through the lowest of `points` (sorted by position) and its two neighbours, if the
+/// lowest is interior, all three keys are costs of candidates that meet the demand (below the shortfall keys of
+/// [`Score::scalar`]) and the parabola opens upwards; `None` otherwise.
+fn parabola_vertex(points: [(f64, f64); 4]) -> Option<f64> {
+    let m = (1..3).min_by(|&i, &j| points[i].1.total_cmp(&points[j].1))?;
+    let ((x0, k0), (x1, k1), (x2, k2)) = (points[m - 1], points[m], points[m + 1]);
+    if ![k0, k1, k2].iter().all(|k| k.is_finite() && *k < 1e6) || k1 > k0 || k1 > k2 {
+        return None;
+    }
+    let (d0, d2) = (x1 - x0, x1 - x2);
+    let den = d0 * (k1 - k2) - d2 * (k1 - k0);
+    if !(den.abs() > 0.0) {
+        return None;
+    }
+    let x = x1 - 0.5 * (d0 * d0 * (k1 - k2) - d2 * d2 * (k1 - k0)) / den;
+    (x > x0 && x < x2 && x != x1).then_some(x)
 }
 
 /// What the search chose at one step.
@@ -227,9 +246,12 @@ impl EngineTorqueSearch {
             } else {
                 (k2.0, k2.1, x2, k2.2)
             };
+            // Keys at the bracket's ends once an interior point became one (infinite: not evaluated).
+            let (mut ka, mut kb) = (f64::INFINITY, f64::INFINITY);
             for _ in 0..self.iterations {
                 if keep_lower(k1.0, k2.0, x1) {
                     b = x2;
+                    kb = k2.0;
                     x2 = x1;
                     k2 = k1;
                     x1 = b - INV_PHI * (b - a);
@@ -239,6 +261,7 @@ impl EngineTorqueSearch {
                     }
                 } else {
                     a = x1;
+                    ka = k1.0;
                     x1 = x2;
                     k1 = k2;
                     x2 = a + INV_PHI * (b - a);
@@ -246,6 +269,14 @@ impl EngineTorqueSearch {
                     if k2.0 < found.0 {
                         found = (k2.0, k2.1, x2, k2.2);
                     }
+                }
+            }
+            // One parabolic step through the best point and its neighbours, when all three meet the demand: near
+            // a smooth minimum it lands much closer than further golden sections would.
+            if let Some(x) = parabola_vertex([(a, ka), (x1, k1.0), (x2, k2.0), (b, kb)]) {
+                let k = key(x);
+                if k.0 < found.0 {
+                    found = (k.0, k.1, x, k.2);
                 }
             }
             consider(&mut best, found.1, found.2, found.3);
