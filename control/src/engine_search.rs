@@ -88,7 +88,7 @@ fn parabola_vertex(points: [(f64, f64); 4]) -> Option<f64> {
     }
     let (d0, d2) = (x1 - x0, x1 - x2);
     let den = d0 * (k1 - k2) - d2 * (k1 - k0);
-    if !(den.abs() > 0.0) {
+    if den == 0.0 || !den.is_finite() {
         return None;
     }
     let x = x1 - 0.5 * (d0 * d0 * (k1 - k2) - d2 * d2 * (k1 - k0)) / den;
