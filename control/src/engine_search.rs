@@ -387,6 +387,45 @@ mod tests {
     }
 
     #[test]
+    fn the_parabolic_step_lands_on_a_quadratic_minimum_and_only_inside() {
+        let q = |x: f64| 2.0 * (x - 3.7) * (x - 3.7) + 1.0;
+        let pts = [(0.0, q(0.0)), (2.0, q(2.0)), (5.0, q(5.0)), (9.0, q(9.0))];
+        let x = parabola_vertex(pts).unwrap();
+        assert!((x - 3.7).abs() < 1e-12, "{x}");
+        // the lowest at an end, a shortfall key, a key not evaluated: no step
+        assert_eq!(
+            parabola_vertex([(0.0, 1.0), (1.0, 2.0), (2.0, 3.0), (3.0, 4.0)]),
+            None
+        );
+        assert_eq!(
+            parabola_vertex([(0.0, 1e6 + 5.0), (1.0, 0.5), (2.0, 0.7), (3.0, 1.0)]),
+            None
+        );
+        assert_eq!(
+            parabola_vertex([(0.0, f64::INFINITY), (1.0, 0.5), (2.0, 0.7), (3.0, 1.0)]),
+            None
+        );
+    }
+
+    #[test]
+    fn a_plateau_moves_the_search_up_and_infeasible_points_towards_zero() {
+        assert!(keep_lower(1.0, 2.0, -5.0));
+        assert!(!keep_lower(2.0, 1.0, -5.0));
+        assert!(
+            !keep_lower(1.5, 1.5, -5.0),
+            "equal costs: the saturated engine's plateau lies below"
+        );
+        assert!(
+            keep_lower(f64::INFINITY, f64::INFINITY, 10.0),
+            "both discharge too much: move down"
+        );
+        assert!(
+            !keep_lower(f64::INFINITY, f64::INFINITY, -10.0),
+            "both charge too much: move up"
+        );
+    }
+
+    #[test]
     fn bad_settings_name_the_setting() {
         let e = EngineTorqueSearch::new(10.0, 250.0, 8)
             .unwrap_err()
