@@ -260,11 +260,20 @@ pub fn candidates(r: &Results, i: usize) -> Vec<Candidate> {
     for tr in &r.trained {
         let runs: Vec<Economy> = tr.eval.iter().map(|c| c[i]).collect();
         c.push(Candidate::of(
-            &format!("Q-learning `{}`, {} start", tr.config, tr.warm_start),
+            &trained_label(&tr.config, &tr.warm_start),
             &runs,
         ));
     }
     c
+}
+
+/// A trained set's name in the tables: `Q-learning `paper`, cold start`, `supervisor `supervisor-mix`, ecms start`.
+pub fn trained_label(config: &str, warm_start: &str) -> String {
+    let strategy = match super::learner(config).strategy {
+        "qlearning" => "Q-learning",
+        other => other,
+    };
+    format!("{strategy} `{config}`, {warm_start} start")
 }
 
 pub fn baseline_label(name: &str) -> &'static str {
@@ -315,11 +324,7 @@ pub fn invalid_counts(r: &Results) -> Vec<InvalidCount> {
         }
         for tr in &r.trained {
             let runs: Vec<Economy> = tr.eval.iter().map(|c| c[i]).collect();
-            add(
-                format!("Q-learning `{}`, {} start", tr.config, tr.warm_start),
-                cycle,
-                &runs,
-            );
+            add(trained_label(&tr.config, &tr.warm_start), cycle, &runs);
         }
     }
     out

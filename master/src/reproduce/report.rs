@@ -266,7 +266,7 @@ pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<
             let st = eval_stats(tr, i);
             t.row(&[
                 label.to_string(),
-                format!("Q-learning `{}`, {} start", tr.config, tr.warm_start),
+                analysis::trained_label(&tr.config, &tr.warm_start),
                 balanced_of(&st.runs),
                 pm_valid(&st.raw),
                 pm_valid(&st.corrected),
@@ -370,7 +370,10 @@ pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<
             })
             .collect();
         t.row(&[
-            format!("Q-learning `{}`, {} start (mean)", tr.config, tr.warm_start),
+            format!(
+                "{} (mean)",
+                analysis::trained_label(&tr.config, &tr.warm_start)
+            ),
             cells[0].clone(),
             cells[1].clone(),
             cells[2].clone(),
