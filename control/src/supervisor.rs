@@ -82,11 +82,11 @@ pub struct SupervisorConfig {
 }
 
 impl Default for SupervisorConfig {
-    /// Speed bins: below 5 m/s (creeping and launches), 5-15 m/s (urban), above 15 m/s: a finer split learnt the
-    /// same margins on UDDS and left more states of the other cycles unvisited. Demand bins: 20-N.m steps in the
-    /// range where the engine is most often switched off, wider above. Margins: from none to 160 N.m, beyond which
-    /// the EM or battery limit the command anyway. ε: 0.2 halved every 50 iterations, none after 400, so that the
-    /// greedy economy settles.
+    /// Speed bins: below 5 m/s (creeping and launches), 5-15 m/s (urban), above 15 m/s: few, because a state the
+    /// training cycle never visited acts as ECMS, and the margin that pays depends on the demand more than on the
+    /// speed. Demand bins: 20-N.m steps in the range where the engine is most often switched off, wider above.
+    /// Margins: from none to 160 N.m, beyond which the EM or battery limit the command anyway. ε: 0.2 halved every
+    /// 50 iterations, none after 400, so that the greedy economy settles.
     fn default() -> Self {
         SupervisorConfig {
             speed_edges_mps: vec![5.0, 15.0],

@@ -1,14 +1,17 @@
 //! `hevsim reproduce`: the paper's experiments end to end (Section IV), through the FMUs.
 //!
-//! 1. Training: cold, heuristic and ECMS warm starts on UDDS, K seeds each, for every learning configuration
-//!    (`paper` = Table 2 literally; `learning` = the configuration that learns, see control/src/config.rs).
-//! 2. Evaluation with learning off: every trained table on UDDS, WLTC Class 3b and HWFET; ECMS, adaptive ECMS and
-//!    the dynamic-programming bound on the same cycles (the DP's control sequence replayed through the plant FMU).
-//! 3. The report: DIR/report.md with the paper's tables beside ours, DIR/summary.json with the same numbers, and
-//!    the figures in DIR/figures/.
+//! 1. Training: cold, heuristic and ECMS warm starts, K seeds each, for every configuration of `--configs`:
+//!    Q-learning's (`paper` = Table 2 literally; `learning` = the configuration that learns, see
+//!    control/src/config.rs) on UDDS, and the `supervisor` strategy (control/src/supervisor.rs) trained on UDDS
+//!    (`supervisor`) and on UDDS, HWFET and WLTC in turn (`supervisor-mix`).
+//! 2. Evaluation with learning off: every trained table on UDDS, WLTC Class 3b and HWFET; ECMS, adaptive ECMS,
+//!    predictive adaptive ECMS and the dynamic-programming bound on the same cycles (the DP's control sequence
+//!    also replayed through the plant FMU).
+//! 3. The report: DIR/report.md with the paper's tables beside ours and the targets stated as met or not
+//!    ([`targets`]), DIR/summary.json and DIR/targets.json with the same numbers, and the figures in DIR/figures/.
 //!
-//! Every economy is reported raw (fuel only) and SOC-corrected (net battery energy charged at the stated
-//! equivalence, `hevsim_optimal::economy`), with the final SOC beside it.
+//! Every economy is reported raw (fuel only), SOC-corrected (net battery energy charged at the stated
+//! equivalence, `hevsim_optimal::economy`) and charge-balanced, with the final SOC beside it.
 
 pub mod analysis;
 pub mod figures;
