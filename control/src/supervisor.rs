@@ -48,9 +48,10 @@ use serde::{Deserialize, Serialize};
 use crate::aecms::AecmsParams;
 use crate::config::MPH_TO_MPS;
 use crate::ecms::PowertrainModel;
-use crate::engine_search::{EngineTorqueSearch, DEFAULT_ITERATIONS};
+use crate::engine_search::{Choice, EngineTorqueSearch, DEFAULT_ITERATIONS};
 use crate::error::ControlError;
 use crate::learning::WarmStart;
+use crate::pecms::{DemandPredictor, PecmsParams};
 use crate::reward::RewardParams;
 use crate::rng::SplitMix64;
 
@@ -70,7 +71,8 @@ pub struct SupervisorConfig {
     pub epsilon_half_life: f64,
     /// Last iteration that explores; ε = 0 after it.
     pub epsilon_last_iteration: u64,
-    /// Visits the ECMS warm start's model prices count as.
+    /// Visits the ECMS warm start's model prices count as: the model's ranking of the margins holds until a few
+    /// measured rewards of a cell outweigh it, so one unlucky exploration does not overturn it.
     pub warm_visits: u64,
     /// Golden-section iterations of the ECMS search ([`EngineTorqueSearch`]).
     pub search_iterations: usize,
@@ -86,7 +88,7 @@ impl Default for SupervisorConfig {
     /// training cycle never visited acts as ECMS, and the margin that pays depends on the demand more than on the
     /// speed. Demand bins: 20-N.m steps in the range where the engine is most often switched off, wider above.
     /// Margins: from none to 160 N.m, beyond which the EM or battery limit the command anyway. ε: 0.2 halved every
-    /// 50 iterations, none after 400, so that the greedy economy settles.
+    /// 50 iterations, none after 400, so that the greedy economy settles. The ECMS start's prices count as 5 visits.
     fn default() -> Self {
         SupervisorConfig {
             speed_edges_mps: vec![5.0, 15.0],
@@ -95,7 +97,7 @@ impl Default for SupervisorConfig {
             epsilon0: 0.2,
             epsilon_half_life: 50.0,
             epsilon_last_iteration: 400,
-            warm_visits: 1,
+            warm_visits: 5,
             search_iterations: DEFAULT_ITERATIONS,
             em_min_nm: -100.0,
             em_max_nm: 250.0,
@@ -314,6 +316,8 @@ pub struct Experience {
 pub struct Supervisor {
     config: SupervisorConfig,
     law: AecmsParams,
+    /// Predictive adaptive ECMS's predictor, used where the plant holds the engine over the step.
+    predictor: DemandPredictor,
     reward: RewardParams,
     search: EngineTorqueSearch,
     table: MarginTable,
@@ -335,14 +339,17 @@ const RESERVED_STEPS: usize = 4096;
 
 impl Supervisor {
     /// `reward` gives the efficiencies, LHV and step; its factors are replaced by the law's at every step.
+    /// `predictor` is predictive adaptive ECMS's, used where the plant holds the engine over the step.
     pub fn new(
         config: SupervisorConfig,
         law: AecmsParams,
+        predictor: PecmsParams,
         reward: RewardParams,
         table: MarginTable,
     ) -> Result<Self, ControlError> {
         config.validate()?;
         law.validate()?;
+        predictor.validate()?;
         if table.n_actions != config.n_actions() || table.n_states() != config.n_states() {
             return Err(ControlError::setting(
                 "supervisor table",
@@ -359,6 +366,7 @@ impl Supervisor {
         let cells = config.n_states() * config.n_actions();
         Ok(Supervisor {
             factor: law.s0,
+            predictor: DemandPredictor::new(predictor, reward.dt_s),
             config,
             law,
             reward,
@@ -381,6 +389,10 @@ impl Supervisor {
 
     pub fn law(&self) -> &AecmsParams {
         &self.law
+    }
+
+    pub fn predictor(&self) -> &PecmsParams {
+        self.predictor.params()
     }
 
     pub fn table(&self) -> &MarginTable {
@@ -414,6 +426,7 @@ impl Supervisor {
     /// Start of a run: `run` says how it acts, `rng` is its exploration generator.
     pub fn begin(&mut self, model: &dyn PowertrainModel, run: SupervisorRun, rng: SplitMix64) {
         self.search.reset(model);
+        self.predictor.reset();
         self.run = run;
         self.rng = rng;
         self.integral = 0.0;
@@ -472,8 +485,8 @@ impl Supervisor {
         self.close(fuel_rate_gps, battery_power_w);
         let factor = self.update_factor(soc);
         let (v, d) = (speed_mps, torque_demand_nm);
-        let choice = self.search.choose(model, v, d, soc, &self.priced(factor));
         let trend = d - self.prev_demand.unwrap_or(d);
+        let choice = self.base_choice(model, v, d, soc, factor);
         self.prev_demand = Some(d);
         if !(choice.engine_off && d > 0.0) {
             self.pending = Some(Decision {
@@ -504,6 +517,51 @@ impl Supervisor {
             factor,
         });
         choice.torque_nm + self.config.margins_nm[a]
+    }
+
+    /// The base's choice at the observation: adaptive ECMS through the search; where the plant holds the engine
+    /// over the step, at the predictor's demand for the step, keeping the engine torque chosen there (the EM takes
+    /// the rest of the observed demand), as predictive adaptive ECMS does. Where the plant holds the EM command,
+    /// the prediction is not used (predictive adaptive ECMS loses there, README).
+    fn base_choice(
+        &mut self,
+        model: &dyn PowertrainModel,
+        v: f64,
+        d: f64,
+        soc: f64,
+        factor: f64,
+    ) -> Choice {
+        let priced = self.priced(factor);
+        if !model.holds_engine() {
+            return self.search.choose(model, v, d, soc, &priced);
+        }
+        let p = self.predictor.observe(v, d);
+        if d <= 0.0 || (p.speed_mps == v && p.torque_demand_nm == d) {
+            return self.search.choose(model, v, d, soc, &priced);
+        }
+        let c = self
+            .search
+            .choose(model, p.speed_mps, p.torque_demand_nm, soc, &priced);
+        let g_pred = self.search.gear();
+        let g_now = model.select_gear(v, g_pred);
+        match model.engine_torque_left(g_pred, p.torque_demand_nm, c.torque_nm) {
+            Some(engine) if engine > 0.0 => Choice {
+                torque_nm: model
+                    .em_torque_leaving(g_now, d, engine)
+                    .unwrap_or(c.torque_nm),
+                engine_off: false,
+                candidate: c.candidate,
+            },
+            Some(_) => match model.electric_torque(v, g_now, d) {
+                Some(te) => Choice {
+                    torque_nm: te,
+                    engine_off: true,
+                    candidate: c.candidate,
+                },
+                None => c,
+            },
+            None => c,
+        }
     }
 
     /// The ECMS start: every margin's priced cost over the coming step on the model, the demand extrapolated by

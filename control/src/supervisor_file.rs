@@ -3,7 +3,7 @@
 //!
 //! ```json
 //! {"format": "hevsim-supervisor", "version": 1,
-//!  "config": {...}, "law": {...}, "warm_start": "ecms", "seed": 1,
+//!  "config": {...}, "law": {...}, "predictor": {...}, "warm_start": "ecms", "seed": 1,
 //!  "iteration": 12, "updates": 3456,
 //!  "rows": [{"state": 0, "speed_mps": [null, 5.0], "demand_nm": [null, 20.0],
 //!            "values": [...], "visits": [...]}, ...]}
@@ -21,6 +21,7 @@ use serde::{Deserialize, Serialize};
 use crate::aecms::AecmsParams;
 use crate::error::ControlError;
 use crate::learning::WarmStart;
+use crate::pecms::PecmsParams;
 use crate::persist::write_atomic;
 use crate::supervisor::{MarginTable, SupervisorConfig};
 
@@ -32,6 +33,8 @@ pub const VERSION: u64 = 1;
 pub struct SupervisorState {
     pub config: SupervisorConfig,
     pub law: AecmsParams,
+    /// Predictive adaptive ECMS's predictor (used where the plant holds the engine).
+    pub predictor: PecmsParams,
     pub warm_start: WarmStart,
     pub seed: u64,
     /// Runs learned from.
@@ -46,6 +49,7 @@ impl SupervisorState {
     pub fn new(
         config: SupervisorConfig,
         law: AecmsParams,
+        predictor: PecmsParams,
         warm_start: WarmStart,
         seed: u64,
     ) -> Self {
@@ -53,6 +57,7 @@ impl SupervisorState {
         SupervisorState {
             config,
             law,
+            predictor,
             warm_start,
             seed,
             iteration: 0,
@@ -79,6 +84,7 @@ struct File {
     version: u64,
     config: SupervisorConfig,
     law: AecmsParams,
+    predictor: PecmsParams,
     warm_start: String,
     seed: u64,
     iteration: u64,
@@ -116,6 +122,7 @@ pub fn to_json(st: &SupervisorState) -> Result<String, String> {
         version: VERSION,
         config: st.config.clone(),
         law: st.law.clone(),
+        predictor: st.predictor.clone(),
         warm_start: st.warm_start.as_str().to_string(),
         seed: st.seed,
         iteration: st.iteration,
@@ -146,6 +153,9 @@ pub fn from_json(text: &str) -> Result<SupervisorState, String> {
     let f: File = serde_json::from_value(head).map_err(|e| e.to_string())?;
     f.config.validate().map_err(|e| format!("config: {e}"))?;
     f.law.validate().map_err(|e| format!("law: {e}"))?;
+    f.predictor
+        .validate()
+        .map_err(|e| format!("predictor: {e}"))?;
     let warm_start = match f.warm_start.as_str() {
         "cold" => WarmStart::Cold,
         "ecms" => WarmStart::Ecms,
@@ -197,6 +207,7 @@ pub fn from_json(text: &str) -> Result<SupervisorState, String> {
     Ok(SupervisorState {
         config: f.config,
         law: f.law,
+        predictor: f.predictor,
         warm_start,
         seed: f.seed,
         iteration: f.iteration,
@@ -220,11 +231,12 @@ pub fn load(path: &Path) -> Result<SupervisorState, ControlError> {
 }
 
 /// [`load`], or `None` when the file does not exist; a file learned with other settings than the caller's
-/// (configuration, law, start, seed) is an error naming the first field that differs, with both values.
+/// (configuration, law, predictor, start, seed) is an error naming the first field that differs, with both values.
 pub fn load_compatible(
     path: &Path,
     config: &SupervisorConfig,
     law: &AecmsParams,
+    predictor: &PecmsParams,
     warm_start: WarmStart,
     seed: u64,
 ) -> Result<Option<SupervisorState>, ControlError> {
@@ -252,6 +264,13 @@ pub fn load_compatible(
             "law",
             serde_json::to_string(&st.law).unwrap_or_default(),
             serde_json::to_string(law).unwrap_or_default(),
+        ));
+    }
+    if st.predictor != *predictor {
+        return Err(differs(
+            "predictor",
+            serde_json::to_string(&st.predictor).unwrap_or_default(),
+            serde_json::to_string(predictor).unwrap_or_default(),
         ));
     }
     if st.warm_start != warm_start {
@@ -285,6 +304,7 @@ mod tests {
         let mut st = SupervisorState::new(
             SupervisorConfig::default(),
             AecmsParams::default(),
+            PecmsParams::default(),
             WarmStart::Ecms,
             7,
         );
@@ -307,7 +327,7 @@ mod tests {
         save(&p, &st, true).unwrap();
         let back = load(&p).unwrap();
         assert_eq!(back, st);
-        let c = load_compatible(&p, &st.config, &st.law, WarmStart::Ecms, 7)
+        let c = load_compatible(&p, &st.config, &st.law, &st.predictor, WarmStart::Ecms, 7)
             .unwrap()
             .unwrap();
         assert_eq!(c, st);
@@ -315,6 +335,7 @@ mod tests {
             &d.join("none.json"),
             &st.config,
             &st.law,
+            &st.predictor,
             WarmStart::Ecms,
             7
         )
@@ -369,17 +390,17 @@ mod tests {
         let p = d.join("s.json");
         let st = learned();
         save(&p, &st, false).unwrap();
-        let e = load_compatible(&p, &st.config, &st.law, WarmStart::Cold, 7)
+        let e = load_compatible(&p, &st.config, &st.law, &st.predictor, WarmStart::Cold, 7)
             .unwrap_err()
             .to_string();
         assert!(e.contains("warm_start = ecms") && e.contains("cold"), "{e}");
-        let e = load_compatible(&p, &st.config, &st.law, WarmStart::Ecms, 8)
+        let e = load_compatible(&p, &st.config, &st.law, &st.predictor, WarmStart::Ecms, 8)
             .unwrap_err()
             .to_string();
         assert!(e.contains("seed = 7") && e.contains('8'), "{e}");
         let mut c = st.config.clone();
         c.margins_nm.push(320.0);
-        let e = load_compatible(&p, &c, &st.law, WarmStart::Ecms, 7)
+        let e = load_compatible(&p, &c, &st.law, &st.predictor, WarmStart::Ecms, 7)
             .unwrap_err()
             .to_string();
         assert!(e.contains("config") && e.contains("320"), "{e}");

@@ -9,7 +9,7 @@ use hevsim_control::supervisor::{
     run_of, MarginTable, Supervisor, SupervisorConfig, SupervisorRun,
 };
 use hevsim_control::supervisor_file::{self, SupervisorState};
-use hevsim_control::{AecmsParams, PowertrainModel, RewardParams, SplitMix64};
+use hevsim_control::{AecmsParams, PecmsParams, PowertrainModel, RewardParams, SplitMix64};
 use hevsim_powertrain::cycle::DriveCycle;
 use hevsim_powertrain::params::{Arbitration, PlantParams};
 use hevsim_powertrain::plant::Plant;
@@ -116,6 +116,7 @@ impl Bench {
         Supervisor::new(
             config.clone(),
             AecmsParams::default(),
+            PecmsParams::default(),
             self.reward(),
             MarginTable::initial(config, start),
         )
@@ -123,16 +124,22 @@ impl Bench {
     }
 }
 
-/// Adaptive ECMS through the same search, computed here from the law's formula (ki = 0 in the defaults, so the
-/// factor is the proportional law of the SOC).
-fn adaptive_ecms_commands(bench: &Bench, observed: &[(f64, f64, f64)]) -> Vec<f64> {
+/// The supervisor's base computed here from its definition: adaptive ECMS through the same search (ki = 0 in the
+/// defaults, so the factor is the proportional law of the SOC); where the plant holds the engine, at predictive
+/// adaptive ECMS's predicted demand (demand horizon 0.25 s, speed horizon 0), keeping the engine torque chosen
+/// there at the observed demand.
+fn base_commands(bench: &Bench, observed: &[(f64, f64, f64)]) -> Vec<f64> {
     let model = bench.model();
     let law = AecmsParams::default();
     assert_eq!(law.ki, 0.0);
+    let pecms = PecmsParams::default();
+    assert_eq!((pecms.speed_horizon_s, pecms.demand_horizon_s), (0.0, 0.25));
+    let hold = bench.params.arbitration == Arbitration::Hold;
     let mut search =
         EngineTorqueSearch::new(-100.0, 250.0, SupervisorConfig::default().search_iterations)
             .unwrap();
     search.reset(&model);
+    let mut prev: Option<f64> = None;
     observed
         .iter()
         .map(|&(v, d, soc)| {
@@ -142,13 +149,30 @@ fn adaptive_ecms_commands(bench: &Bench, observed: &[(f64, f64, f64)]) -> Vec<f6
                 s_chg: s,
                 ..bench.reward()
             };
-            search.choose(&model, v, d, soc, &p).torque_nm
+            let d_prev = prev.replace(d);
+            let predicted = match d_prev {
+                Some(d0) if hold && d > 0.0 && d != d0 => {
+                    Some((d + (d - d0) * 0.25).clamp(0.0, d.max(400.0)))
+                }
+                _ => None,
+            };
+            let Some(dp) = predicted else {
+                return search.choose(&model, v, d, soc, &p).torque_nm;
+            };
+            let t = search.choose(&model, v, dp, soc, &p).torque_nm;
+            let g = search.gear();
+            let engine = model.engine_need(g, dp, t);
+            if engine > 0.0 {
+                model.em_for_engine_torque(g, d, engine)
+            } else {
+                PowertrainModel::electric_torque(&model, v, g, d).unwrap()
+            }
         })
         .collect()
 }
 
 #[test]
-fn the_ecms_start_acts_as_adaptive_ecms_in_its_first_run_and_prices_every_margin() {
+fn the_ecms_start_acts_as_its_base_in_its_first_run_and_prices_every_margin() {
     for arbitration in [Arbitration::Hold, Arbitration::Follow] {
         let bench = Bench::new(arbitration);
         let config = SupervisorConfig::default();
@@ -158,8 +182,8 @@ fn the_ecms_start_acts_as_adaptive_ecms_in_its_first_run_and_prices_every_margin
         let first = bench.run(&mut sup, run, SplitMix64::for_run(1, 1));
         assert_eq!(
             first.commands,
-            adaptive_ecms_commands(&bench, &first.observed),
-            "{arbitration:?}: iteration 1 commands adaptive ECMS's choice at every step"
+            base_commands(&bench, &first.observed),
+            "{arbitration:?}: iteration 1 commands the base's choice at every step"
         );
         let priced = sup.learn();
         assert!(priced > 0, "{arbitration:?}: the model priced no cell");
@@ -189,18 +213,18 @@ fn the_ecms_start_acts_as_adaptive_ecms_in_its_first_run_and_prices_every_margin
 }
 
 #[test]
-fn a_cold_table_acts_as_adaptive_ecms_and_the_heuristic_start_greedily_on_its_cells() {
+fn a_cold_table_acts_as_its_base_and_the_heuristic_start_greedily_on_its_cells() {
     let bench = Bench::new(Arbitration::Follow);
     let config = SupervisorConfig::default();
     let mut cold = bench.supervisor(&config, WarmStart::Cold);
     let r = bench.run(&mut cold, SupervisorRun::Greedy, SplitMix64::new(0));
-    assert_eq!(r.commands, adaptive_ecms_commands(&bench, &r.observed));
+    assert_eq!(r.commands, base_commands(&bench, &r.observed));
 
     let mut heur = bench.supervisor(&config, WarmStart::Heuristic);
     let run = run_of(&config, WarmStart::Heuristic, 1);
     assert_eq!(run, SupervisorRun::Explore { epsilon: 0.0 });
     let h = bench.run(&mut heur, run, SplitMix64::for_run(1, 1));
-    let base = adaptive_ecms_commands(&bench, &h.observed);
+    let base = base_commands(&bench, &h.observed);
     let top = *config.margins_nm.last().unwrap();
     let model = bench.model();
     let mut boosted = 0;
@@ -285,7 +309,13 @@ fn a_learned_table_acts_the_same_after_its_file() {
     let dir = std::env::temp_dir().join(format!("hevsim-supervisor-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("supervisor.json");
-    let mut st = SupervisorState::new(config.clone(), AecmsParams::default(), WarmStart::Ecms, 9);
+    let mut st = SupervisorState::new(
+        config.clone(),
+        AecmsParams::default(),
+        PecmsParams::default(),
+        WarmStart::Ecms,
+        9,
+    );
     st.table = sup.table().clone();
     st.iteration = 5;
     supervisor_file::save(&path, &st, true).unwrap();
@@ -293,6 +323,7 @@ fn a_learned_table_acts_the_same_after_its_file() {
         &path,
         &config,
         &AecmsParams::default(),
+        &PecmsParams::default(),
         WarmStart::Ecms,
         9,
     )
@@ -314,6 +345,7 @@ fn a_table_of_another_layout_is_refused_naming_it() {
     let e = Supervisor::new(
         config.clone(),
         AecmsParams::default(),
+        PecmsParams::default(),
         bench.reward(),
         MarginTable::zeros(config.n_states(), config.n_actions() + 1),
     )
@@ -327,10 +359,28 @@ fn a_table_of_another_layout_is_refused_naming_it() {
     let e = Supervisor::new(
         config.clone(),
         law,
+        PecmsParams::default(),
         bench.reward(),
         MarginTable::initial(&config, WarmStart::Cold),
     )
     .unwrap_err()
     .to_string();
     assert!(e.contains("aecms_s0") && e.contains("10"), "{e}");
+    let predictor = PecmsParams {
+        demand_horizon_s: -1.0,
+        ..PecmsParams::default()
+    };
+    let e = Supervisor::new(
+        config.clone(),
+        AecmsParams::default(),
+        predictor,
+        bench.reward(),
+        MarginTable::initial(&config, WarmStart::Cold),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("pecms_demand_horizon") && e.contains("-1"),
+        "{e}"
+    );
 }

@@ -100,7 +100,7 @@ variables! {
             .desc("supervisor: the last iteration that explores (none after it, so the greedy economy settles)"),
         SUPERVISOR_SEARCH_ITERATIONS = 332 => Var::integer("supervisor_search_iterations").parameter().start_integer(8).range(1.0, 64.0)
             .desc("supervisor: golden-section iterations of its ECMS search over the EM command (then one parabolic step)"),
-        SUPERVISOR_WARM_VISITS = 333 => Var::integer("supervisor_warm_visits").parameter().start_integer(1).min(0.0)
+        SUPERVISOR_WARM_VISITS = 333 => Var::integer("supervisor_warm_visits").parameter().start_integer(5).min(0.0)
             .desc("supervisor: visits the ECMS warm start's model prices count as"),
     }
 }

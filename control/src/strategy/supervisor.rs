@@ -42,8 +42,8 @@ impl SupervisorStrategy {
         Ok(Box::new(SupervisorStrategy::new(inputs)?))
     }
 
-    /// The law is the inputs' adaptive-ECMS law, the priced cost uses the configuration's efficiencies, heating
-    /// value and step.
+    /// The law is the inputs' adaptive-ECMS law, the predictor (used where the plant holds the engine) predictive
+    /// adaptive ECMS's, the priced cost uses the configuration's efficiencies, heating value and step.
     pub fn new(inputs: StrategyInputs) -> Result<Self, ControlError> {
         let StrategyInputs {
             warm_start,
@@ -54,6 +54,7 @@ impl SupervisorStrategy {
             qtable_sync,
             model,
             aecms,
+            pecms,
             supervisor,
             ..
         } = inputs;
@@ -64,8 +65,14 @@ impl SupervisorStrategy {
                 "needs a powertrain model (Settings::model) for its ECMS",
             )
         })?;
-        let state = SupervisorState::new(supervisor.clone(), aecms.clone(), warm_start, seed);
-        let sup = Supervisor::new(supervisor, aecms, config.reward, state.table.clone())?;
+        let state = SupervisorState::new(
+            supervisor.clone(),
+            aecms.clone(),
+            pecms.clone(),
+            warm_start,
+            seed,
+        );
+        let sup = Supervisor::new(supervisor, aecms, pecms, config.reward, state.table.clone())?;
         Ok(SupervisorStrategy {
             sup,
             state,
@@ -95,13 +102,18 @@ impl Strategy for SupervisorStrategy {
                 p,
                 &st.config,
                 &st.law,
+                &st.predictor,
                 st.warm_start,
                 st.seed,
             )? {
                 Some(loaded) => loaded,
-                None => {
-                    SupervisorState::new(st.config.clone(), st.law.clone(), st.warm_start, st.seed)
-                }
+                None => SupervisorState::new(
+                    st.config.clone(),
+                    st.law.clone(),
+                    st.predictor.clone(),
+                    st.warm_start,
+                    st.seed,
+                ),
             };
             self.sup.set_table(self.state.table.clone())?;
         }

@@ -75,7 +75,7 @@ impl TableSettings {
         Self::of(&st).map_err(|e| e.context(path.display()))
     }
 
-    /// The settings of a `supervisor` file: its configuration, its adaptive law, start and seed.
+    /// The settings of a `supervisor` file: its configuration, its adaptive law and predictor, start and seed.
     pub fn of_supervisor(st: &SupervisorState) -> Result<TableSettings> {
         let c = &st.config;
         let list = |xs: &[f64]| {
@@ -117,6 +117,18 @@ impl TableSettings {
             (
                 "aecms_electric_candidate",
                 Recorded::Text(l.electric_candidate.to_string()),
+            ),
+            (
+                "pecms_speed_horizon",
+                Recorded::Real(st.predictor.speed_horizon_s),
+            ),
+            (
+                "pecms_demand_horizon",
+                Recorded::Real(st.predictor.demand_horizon_s),
+            ),
+            (
+                "pecms_demand_max",
+                Recorded::Real(st.predictor.demand_max_nm),
             ),
         ];
         let Ok(seed) = i32::try_from(st.seed) else {
