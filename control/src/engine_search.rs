@@ -102,7 +102,8 @@ pub struct Choice {
     pub torque_nm: f64,
     /// The choice leaves the engine nothing to do (the electric torque, or no demand with no charging).
     pub engine_off: bool,
-    /// The model's answer for the chosen torque (None when no candidate was feasible: then the torque is 0).
+    /// The model's answer for the chosen torque (None at rest with no demand, or when no candidate was feasible:
+    /// then the torque is 0).
     pub candidate: Option<Candidate>,
 }
 
@@ -194,6 +195,15 @@ impl EngineTorqueSearch {
     ) -> Choice {
         self.gear = model.select_gear(speed_mps, self.gear);
         let (v, d) = (speed_mps, torque_demand_nm);
+        // At rest with no demand there is nothing to decide: with the EM at standstill no command charges (its power
+        // is its losses), so any engine torque is fuel for nothing and EM 0, which costs nothing, is the minimum.
+        if v <= 0.0 && d <= 0.0 {
+            return Choice {
+                torque_nm: 0.0,
+                engine_off: true,
+                candidate: None,
+            };
+        }
         type Best = Option<(Score, f64, Candidate)>;
         let mut best: Best = None;
         let consider = |best: &mut Best, s: Option<Score>, t: f64, c: Candidate| {
