@@ -40,8 +40,12 @@ fn at_least(config: &str, target: String, ours: f64, bound: f64, what: &str) -> 
                 "{ours:.3} against {what} {bound:.3} ({:+.2} %)",
                 100.0 * (ours / bound - 1.0)
             )
+        } else if !ours.is_finite() {
+            "no valid balanced figure (every seed's run left the trace or has none)".into()
         } else {
-            format!("{ours:.3} against {what} {bound:.3}")
+            format!(
+                "{ours:.3} against {what}: no valid figure (its run left the trace or has none)"
+            )
         },
         met: measurable.then_some(ours >= bound),
     }
