@@ -1,5 +1,10 @@
-//! The `supervisor` learning configuration: adaptive ECMS decides the split, and a learned table decides how much
-//! EM torque to command above ECMS's electric choice, from the rewards the plant actually pays.
+//! The `supervisor` strategy: adaptive ECMS decides the split, and a learned table decides how much EM torque to
+//! command above ECMS's electric choice, from the rewards the plant actually pays.
+//!
+//! The base is adaptive ECMS through the real-time search of [`crate::engine_search`]; where the plant holds the
+//! engine over the step (`arbitration = hold`) it is evaluated at predictive adaptive ECMS's predicted demand and
+//! keeps the engine torque chosen there ([`crate::pecms`]), where it holds the EM command (`follow`) at the observed
+//! demand, since the prediction loses there.
 //!
 //! # Why this state and action
 //!
@@ -18,7 +23,8 @@
 //! - **State**: the vehicle speed (bins [`SupervisorConfig::speed_edges_mps`]) and the torque demand
 //!   (bins [`SupervisorConfig::demand_edges_nm`]) at the step start. SOC is not in the state: the reward prices
 //!   charge at the adaptive law's `s(t)`, which carries the SOC. The demand's trend, SOC bins, finer speed bins and
-//!   offsets on engine-on steps or on the equivalence factor were measured and did not pay (README).
+//!   offsets on engine-on steps or on the equivalence factor do not pay on the shipped vehicle (README): an
+//!   offset's effect on a step's cost drowns in the spread of rewards inside a state bin.
 //! - **Action**: the margin \[N.m\] added to the electric torque ([`SupervisorConfig::margins_nm`]); the first
 //!   margin, 0, is ECMS's own choice.
 //! - **Reward** of a decision step: `-(m_fuel + m_bat) dt` in grams, the step's measured mean fuel rate and battery
