@@ -183,7 +183,7 @@ pub enum RunKind {
     Pecms,
     /// `strategy = Supervisor`, training: an exploration run (ε-greedy on the margins).
     SupervisorExploration,
-    /// `strategy = Supervisor`, training: the ECMS start's first run (adaptive ECMS, every margin priced).
+    /// `strategy = Supervisor`, training: the ECMS start's first run (the base and the margins the model prices lowest).
     SupervisorWarmStart,
     /// `strategy = Supervisor`, `learning = Off`: greedy on the table.
     SupervisorEvaluation,

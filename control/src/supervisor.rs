@@ -40,10 +40,12 @@
 //! - `cold`: every value 0 with no visits. Iteration 1 acts as adaptive ECMS (ties), explores with ε; after it, an
 //!   action never tried in a visited state is preferred to the one tried (0 is above every reward), so each is
 //!   tried.
-//! - `ecms`: iteration 1 is driven by adaptive ECMS with no exploration, and at every decision step every margin is
-//!   priced on the model over the coming step, with the demand extrapolated by its last change and the plant's
-//!   arbitration applied ([`crate::ecms::PowertrainModel::holds_engine`]): a margin that covers the demand's rise
-//!   keeps the engine off in the model too. Each cell starts at the mean of those prices, counted as
+//! - `ecms`: iteration 1 explores nothing: at every decision step every margin is priced on the model over the
+//!   coming step, with the demand extrapolated by its last change and the plant's arbitration applied
+//!   ([`crate::ecms::PowertrainModel::holds_engine`]), and the step commands the base's choice plus the margin priced
+//!   lowest (the smallest of equal ones): a margin that covers the demand's rise keeps the engine off in the model
+//!   too, and where margins do not matter (`hold`) the run is the base's exactly. So iteration 1 acts at least as
+//!   the ECMS it starts from wherever the model is right. Each cell starts at the mean of those prices, counted as
 //!   [`SupervisorConfig::warm_visits`] visits.
 //! - `heuristic`: the paper's heuristic (assist strongly below 20 mph with a demand above 50 N.m) translated: the
 //!   largest margin where the speed bin lies below 20 mph and the demand bin above 50 N.m, valued just above the
@@ -295,7 +297,8 @@ pub enum SupervisorRun {
     Greedy,
     /// ε-greedy with the given ε and the run's generator; transitions recorded.
     Explore { epsilon: f64 },
-    /// Adaptive ECMS with the model's prices of every margin recorded (the ECMS start's iteration 1).
+    /// The base plus the margin the model prices lowest at each decision step, every margin's price recorded (the
+    /// ECMS start's iteration 1).
     EcmsWarm,
 }
 
@@ -513,8 +516,7 @@ impl Supervisor {
                 }
             }
             SupervisorRun::EcmsWarm => {
-                self.price_margins(model, s, v, d, soc, choice.torque_nm, trend, factor);
-                0
+                self.price_margins(model, s, v, d, soc, choice.torque_nm, trend, factor)
             }
         };
         self.pending = Some(Decision {
@@ -571,7 +573,8 @@ impl Supervisor {
     }
 
     /// The ECMS start: every margin's priced cost over the coming step on the model, the demand extrapolated by
-    /// `trend` (its change over the last step), the plant's arbitration applied.
+    /// `trend` (its change over the last step), the plant's arbitration applied. Returns the margin priced lowest
+    /// (the smallest of equal ones).
     #[allow(clippy::too_many_arguments)]
     fn price_margins(
         &mut self,
@@ -583,10 +586,11 @@ impl Supervisor {
         electric: f64,
         trend: f64,
         factor: f64,
-    ) {
+    ) -> usize {
         let gear = self.search.gear();
         let n = self.config.anticipation_points;
         let hold = model.holds_engine();
+        let mut best = (0, f64::INFINITY);
         for a in 0..self.config.n_actions() {
             let cmd = electric + self.config.margins_nm[a];
             let mut sum = 0.0;
@@ -605,7 +609,11 @@ impl Supervisor {
             let cell = &mut self.warm[s * self.config.n_actions() + a];
             cell.0 -= sum / n as f64;
             cell.1 += 1;
+            if sum < best.1 {
+                best = (a, sum);
+            }
         }
+        best.0
     }
 
     /// Close the pending decision with the step means just measured.

@@ -172,7 +172,7 @@ fn base_commands(bench: &Bench, observed: &[(f64, f64, f64)]) -> Vec<f64> {
 }
 
 #[test]
-fn the_ecms_start_acts_as_its_base_in_its_first_run_and_prices_every_margin() {
+fn the_ecms_start_acts_on_the_models_prices_in_its_first_run_and_keeps_them() {
     for arbitration in [Arbitration::Hold, Arbitration::Follow] {
         let bench = Bench::new(arbitration);
         let config = SupervisorConfig::default();
@@ -180,11 +180,25 @@ fn the_ecms_start_acts_as_its_base_in_its_first_run_and_prices_every_margin() {
         let run = run_of(&config, WarmStart::Ecms, 1);
         assert_eq!(run, SupervisorRun::EcmsWarm);
         let first = bench.run(&mut sup, run, SplitMix64::for_run(1, 1));
-        assert_eq!(
-            first.commands,
-            base_commands(&bench, &first.observed),
-            "{arbitration:?}: iteration 1 commands the base's choice at every step"
-        );
+        let base = base_commands(&bench, &first.observed);
+        // Iteration 1 commands the base's choice, plus, on its electric steps, the margin the model prices lowest
+        // over the step: under hold every margin prices the same (the EM follows the driver), so none is added.
+        let mut raised = 0;
+        for (k, (&c, &b)) in first.commands.iter().zip(&base).enumerate() {
+            let m = c - b;
+            assert!(
+                config.margins_nm.iter().any(|&x| (x - m).abs() < 1e-9),
+                "{arbitration:?}, step {k}: command {c} is the base's {b} plus {m}, not a margin"
+            );
+            raised += (m > 0.0) as usize;
+        }
+        match arbitration {
+            Arbitration::Hold => assert_eq!(raised, 0, "under hold iteration 1 is its base"),
+            Arbitration::Follow => assert!(
+                raised > 0,
+                "under follow the model prices no margin above 0"
+            ),
+        }
         let priced = sup.learn();
         assert!(priced > 0, "{arbitration:?}: the model priced no cell");
         let t = sup.table();
