@@ -10,12 +10,14 @@
 //! - [`training`]: the paper's learning loop over runs, seeds in parallel, checkpoints and resume.
 //! - [`commands`]: `simulate`, `train`, `evaluate`, `optimal`, `bench` (the CLI in `main.rs` only parses flags).
 //! - [`reproduce`]: the paper's experiments end to end, with the report.
+//! - [`mod@sweep`]: trainings and evaluations over settings x seeds x cycles, locally or on a Ray cluster.
 
 pub mod bench;
 pub mod commands;
 pub mod error;
 pub mod paths;
 pub mod reproduce;
+pub mod sweep;
 pub mod system;
 pub mod training;
 

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use hevsim::commands::{self, bench, evaluate, optimal, simulate, train};
+use hevsim::commands::{self, bench, evaluate, optimal, simulate, sweep, train};
 use hevsim::reproduce;
 
 /// Fixed-step (1 s) co-simulation of a plant FMU and the hevsim controller FMU on a drive cycle.
@@ -27,6 +27,8 @@ enum Command {
     Optimal(optimal::OptimalArgs),
     /// The paper's experiments end to end: DIR/report.md, DIR/summary.json, DIR/figures/
     Reproduce(reproduce::ReproduceArgs),
+    /// Trainings and evaluations over settings x seeds x cycles, locally or on a Ray cluster: DIR/results.csv
+    Sweep(sweep::SweepArgs),
     /// Master overhead per step against a no-FMI floor, and the wall time of a training
     Bench(bench::BenchArgs),
     /// Print an FMU's model description summary
@@ -43,6 +45,11 @@ fn main() -> ExitCode {
         Command::Evaluate(a) => evaluate::run(a).map(|s| println!("{}", commands::describe(&s))),
         Command::Train(a) => train::run(a).map(|o| print!("{}", train::describe(&o))),
         Command::Optimal(a) => optimal::run(a).map(|s| println!("{}", optimal::describe(&s))),
+        Command::Sweep(a) => sweep::run(a).map(|o| {
+            if a.point.is_none() {
+                print!("{}", sweep::describe(&o))
+            }
+        }),
         Command::Reproduce(a) => reproduce::run(a).map(|_| ()),
         Command::Bench(a) => bench::run(a).map(|r| print!("{}", hevsim::bench::table(&r))),
         Command::Inspect { fmu } => hevsim::Fmu::load(fmu)

@@ -4,6 +4,7 @@ pub mod bench;
 pub mod evaluate;
 pub mod optimal;
 pub mod simulate;
+pub mod sweep;
 pub mod table_settings;
 pub mod train;
 
