@@ -172,11 +172,11 @@ pub fn run(
         .arg(&job_path)
         .stdout(Stdio::piped());
     // The package from the source tree when it is there, whether or not it is installed.
-    if let Some(tools) = workspace
-        .map(|w| w.join("tools"))
-        .filter(|t| t.join("hevsim_ray").is_dir())
+    if let Some(project) = workspace
+        .map(|w| w.join("tools/hevsim_ray"))
+        .filter(|t| t.join("hevsim_ray/driver.py").is_file())
     {
-        let mut path = std::ffi::OsString::from(tools);
+        let mut path = std::ffi::OsString::from(project);
         if let Some(old) = std::env::var_os("PYTHONPATH").filter(|p| !p.is_empty()) {
             path.push(":");
             path.push(old);
