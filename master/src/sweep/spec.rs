@@ -236,7 +236,8 @@ impl Sweep {
             cycles.push(&s.cycle);
             cycles.extend(s.evaluate.iter().map(String::as_str));
             for a in &s.set {
-                check_parameter(a, plant, controller)?;
+                check_parameter(a, plant, controller)
+                    .map_err(|e| e.context(self.file.display()))?;
             }
         }
         cycles.sort();
@@ -340,18 +341,14 @@ fn check_protocol(axis: &str, value: &str) -> Result<()> {
             }
         }
         "warm_start" if !WARM_STARTS.contains(&value) => return bad(WARM_STARTS.to_vec()),
-        "learning_config" => {
-            if hevsim_control::QConfig::named(value).is_err() {
-                return bad(hevsim_control::QConfig::PRESETS.to_vec());
-            }
+        "learning_config" if hevsim_control::QConfig::named(value).is_err() => {
+            return bad(hevsim_control::QConfig::PRESETS.to_vec());
         }
-        "seed" => {
-            if value.parse::<i32>().map_or(true, |s| s < 0) {
-                bail!(
-                    "seed = {value}: a seed is an integer from 0 to {}",
-                    i32::MAX
-                );
-            }
+        "seed" if value.parse::<i32>().map_or(true, |s| s < 0) => {
+            bail!(
+                "seed = {value}: a seed is an integer from 0 to {}",
+                i32::MAX
+            );
         }
         _ => {}
     }
