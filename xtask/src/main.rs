@@ -263,6 +263,18 @@ fn python_env() -> Result<PathBuf, String> {
             "-r",
         ])
         .arg(&req))?;
+    // The Ray driver of `hevsim sweep --ray`, editable so that it follows the source tree.
+    run(Command::new(&py)
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+            "--no-deps",
+            "-e",
+        ])
+        .arg(root().join("tools/hevsim_ray")))?;
     std::fs::write(&stamp, wanted).map_err(|e| format!("{}: {e}", stamp.display()))?;
     Ok(py)
 }

@@ -47,13 +47,29 @@ pub struct SweepOutcome {
     pub ran: usize,
 }
 
+/// Runs the sweep. The process works in the sweep file's folder (every path of the command is made absolute
+/// first): the cycle files the sweep names are relative to that folder, and are handed to `hevsim train` and
+/// `evaluate` exactly as the file writes them, so that the files a point writes (the training manifest names its
+/// cycle) are the same on any machine that runs it, a Ray worker among them.
 pub fn run(args: &SweepArgs) -> Result<SweepOutcome> {
-    let sweep = Sweep::read(&args.file, &args.system.set)?;
+    let mut args = args.clone();
+    let spec = args.system.spec()?;
+    let abs = |p: &std::path::Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    args.system.plant = Some(abs(&spec.plant));
+    args.system.controller = Some(abs(&spec.controller));
+    args.system.system = args.system.system.as_deref().map(abs);
+    args.out = abs(&args.out);
+    let file = abs(&args.file);
+    if let Some(dir) = file.parent() {
+        std::env::set_current_dir(dir)
+            .map_err(|e| io_error(dir, "cannot work in the sweep file's folder", e))?;
+    }
+    let sweep = Sweep::read(&file, &args.system.set)?;
     if sweep.points.is_empty() {
         bail!("{}: the sweep has no points", args.file.display());
     }
+    let args = &args;
     // Bad input stops here, before any work.
-    let spec = args.system.spec()?;
     let plant = Fmu::load(&spec.plant)?;
     let controller = Fmu::load(&spec.controller)?;
     sweep.validate(plant.description(), controller.description())?;

@@ -135,7 +135,7 @@ pub fn run(
                  to the workers"
             );
         }
-        files.push((c.to_string(), PathBuf::from(sweep.cycle_path(c))));
+        files.push((c.to_string(), std::path::absolute(c).unwrap_or_else(|_| PathBuf::from(c))));
     }
     let mut args = vec![
         "--plant".to_string(),

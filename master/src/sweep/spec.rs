@@ -218,9 +218,11 @@ impl Sweep {
         })
     }
 
-    /// A cycle as a path the master can load: a built-in name as it is, a file relative to the sweep file's folder.
+    /// A cycle as the master loads it: as the file writes it. A file is relative to the working folder, which
+    /// `hevsim sweep` sets to the sweep file's folder, so that the name reaches `hevsim train` and `evaluate`
+    /// (and the files they write) unchanged on every machine.
     pub fn cycle_path(&self, cycle: &str) -> String {
-        resolve_cycle(&self.file, cycle)
+        cycle.to_string()
     }
 
     /// Checks every point against the FMUs' variable tables (names, with close matches; types; declared ranges)
@@ -267,17 +269,6 @@ pub fn eval_folder(cycle: &str) -> String {
         })
         .collect();
     format!("evaluate_{clean}")
-}
-
-fn resolve_cycle(file: &Path, cycle: &str) -> String {
-    if hevsim_powertrain::cycle::BUILTIN_CYCLES.contains(&cycle) || Path::new(cycle).is_absolute() {
-        return cycle.to_string();
-    }
-    file.parent()
-        .unwrap_or(Path::new("."))
-        .join(cycle)
-        .display()
-        .to_string()
 }
 
 /// `plant.NAME=VALUE` or `controller.NAME=VALUE` against its FMU: known (close matches otherwise), settable, of the
