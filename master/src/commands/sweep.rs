@@ -119,6 +119,7 @@ pub fn run(args: &SweepArgs) -> Result<SweepOutcome> {
                 &args.out,
                 address,
                 &progress,
+                args.quiet,
             )?,
             None => {
                 let jobs = args

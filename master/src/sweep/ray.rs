@@ -86,6 +86,7 @@ pub fn run(
     out: &Path,
     address: &str,
     progress: &Progress,
+    quiet: bool,
 ) -> Result<()> {
     if system.system.is_some() {
         bail!("--ray: a --system file is not sent to the workers; give --plant, --controller and --map instead");
@@ -135,7 +136,10 @@ pub fn run(
                  to the workers"
             );
         }
-        files.push((c.to_string(), std::path::absolute(c).unwrap_or_else(|_| PathBuf::from(c))));
+        files.push((
+            c.to_string(),
+            std::path::absolute(c).unwrap_or_else(|_| PathBuf::from(c)),
+        ));
     }
     let mut args = vec![
         "--plant".to_string(),
@@ -193,6 +197,14 @@ pub fn run(
     if let Some(stdout) = child.stdout.take() {
         for line in BufReader::new(stdout).lines().map_while(|l| l.ok()) {
             match serde_json::from_str::<serde_json::Value>(&line) {
+                Ok(v) if v.get("connected_s").is_some() => {
+                    if !quiet {
+                        eprintln!(
+                            "hevsim sweep: connected to the Ray cluster at {address} in {:.2} s",
+                            v["connected_s"].as_f64().unwrap_or(f64::NAN)
+                        );
+                    }
+                }
                 Ok(v) if v.get("done").is_some() => progress.point_done(
                     v["done"].as_str().unwrap_or("?"),
                     v.get("wall_s").and_then(|w| w.as_f64()).unwrap_or(f64::NAN),

@@ -8,8 +8,9 @@ only ever holds whole points, and a point is written once, when its result arriv
 died is rerun by Ray (``max_retries``); a point whose hevsim run fails is an error that stops the sweep (rerunning a
 deterministic failure would only fail again).
 
-For every point moved into DIR the driver prints one JSON line on stdout, ``{"done": NAME, "wall_s": SECONDS}``,
-which the master reads for its progress bar. Errors go to stderr, and the exit status is 1.
+The driver prints JSON lines on stdout, which the master reads: ``{"connected_s": SECONDS}`` once connected (the
+time to reach the cluster and send the runtime environment), then ``{"done": NAME, "wall_s": SECONDS}`` for every
+point moved into DIR (its progress bar). Errors go to stderr, and the exit status is 1.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import subprocess
 import sys
 import tarfile
 import tempfile
+import time
 
 PARTIAL = ".partial"
 MARKER = "point.json"
@@ -107,6 +109,7 @@ def run_job(job: dict) -> int:
     out = job["out"]
     stage = _stage([(d, s) for d, s in job["files"]])
     try:
+        t0 = time.monotonic()
         try:
             ray.init(
                 address=address,
@@ -118,6 +121,8 @@ def run_job(job: dict) -> int:
         except Exception as e:  # ray raises ConnectionError, RuntimeError or its own types
             print(f"hevsim_ray: cannot reach the Ray cluster at {address}: {e}", file=sys.stderr)
             return 1
+        # Connecting and sending the runtime environment is paid once per sweep, not per point.
+        print(json.dumps({"connected_s": time.monotonic() - t0}), flush=True)
         task = ray.remote(num_cpus=1, max_retries=job["max_retries"], retry_exceptions=False)(run_point)
         refs = {}
         for name in job["points"]:
