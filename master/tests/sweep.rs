@@ -288,3 +288,30 @@ fn bad_input_is_refused_before_any_work() {
     );
     assert!(point_dirs(&out).is_empty());
 }
+
+#[test]
+fn a_strategy_that_does_not_learn_is_only_evaluated() {
+    let text = r#"
+[base]
+strategy = "aecms"
+evaluate = ["short.csv"]
+[axes]
+"controller.aecms_soc_target" = [0.55, 0.6]
+"#;
+    let (dir, file) = setup(text, "a.toml");
+    let out = dir.path().join("out");
+    hevsim_ok(&["sweep", s(&file), "--out", s(&out), "--quiet"]);
+    let points = point_dirs(&out);
+    assert_eq!(points.len(), 2);
+    for p in &points {
+        assert!(!p.join("train").exists(), "{}: trained", p.display());
+        let summary = read_json(&p.join("evaluate_short/summary.json"));
+        assert_eq!(summary["strategy"], "aecms");
+        assert!(summary["charge_balanced"].is_object());
+        let point = read_json(&p.join("point.json"));
+        assert!(point["iterations_to_converge"].is_null());
+    }
+    let rows = results_without_times(&out);
+    assert_eq!(rows.len(), 3);
+    assert!(rows[1].contains(",aecms,"), "{}", rows[1]);
+}

@@ -55,8 +55,9 @@ pub fn run(args: &SweepArgs) -> Result<SweepOutcome> {
     let mut args = args.clone();
     let spec = args.system.spec()?;
     let abs = |p: &std::path::Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
-    args.system.plant = Some(abs(&spec.plant));
-    args.system.controller = Some(abs(&spec.controller));
+    let (plant_path, controller_path) = (abs(&spec.plant), abs(&spec.controller));
+    args.system.plant = Some(plant_path.clone());
+    args.system.controller = Some(controller_path.clone());
     args.system.system = args.system.system.as_deref().map(abs);
     args.out = abs(&args.out);
     let file = abs(&args.file);
@@ -70,10 +71,14 @@ pub fn run(args: &SweepArgs) -> Result<SweepOutcome> {
     }
     let args = &args;
     // Bad input stops here, before any work.
-    let plant = Fmu::load(&spec.plant)?;
-    let controller = Fmu::load(&spec.controller)?;
+    let plant = Fmu::load(&plant_path)?;
+    let controller = Fmu::load(&controller_path)?;
     sweep.validate(plant.description(), controller.description())?;
     drop((plant, controller));
+    // The mapping and the first point's assignments, resolved as its runs will resolve them.
+    let mut first = args.system.clone();
+    first.set = sweep.points[0].settings.set.clone();
+    crate::system::LoadedSystem::load(&first.spec()?)?;
     if let Some(address) = &args.ray {
         ray::check_address(address)?;
     }
