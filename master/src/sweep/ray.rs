@@ -29,23 +29,27 @@ use crate::error::{Error, Result};
 /// How many times Ray reruns a point whose worker died.
 pub const MAX_RETRIES: u32 = 3;
 
-/// Ray's default port of the head node (GCS).
+/// Ray's default ports: the head node's (GCS), and the Ray Client server's for `ray://` addresses.
 const DEFAULT_PORT: u16 = 6379;
+const CLIENT_PORT: u16 = 10001;
 
-/// Checks that `address` (`HOST[:PORT]`, or `auto`) answers, so that an unreachable cluster is an error before any
+/// Checks that `address` (`HOST[:PORT]`, `ray://HOST[:PORT]`, or `auto`) answers, so that an unreachable cluster is an error before any
 /// work. `auto` is left to Ray, which looks for a cluster started on this machine and fails at once without one.
 pub fn check_address(address: &str) -> Result<()> {
     if address == "auto" {
         return Ok(());
     }
-    let hostport = address.strip_prefix("ray://").unwrap_or(address);
+    let (hostport, port) = match address.strip_prefix("ray://") {
+        Some(a) => (a, CLIENT_PORT),
+        None => (address, DEFAULT_PORT),
+    };
     let with_port = if hostport
         .rsplit_once(':')
         .is_some_and(|(_, p)| p.parse::<u16>().is_ok())
     {
         hostport.to_string()
     } else {
-        format!("{hostport}:{DEFAULT_PORT}")
+        format!("{hostport}:{port}")
     };
     let addrs: Vec<_> = with_port
         .to_socket_addrs()

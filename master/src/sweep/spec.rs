@@ -28,8 +28,9 @@
 //!
 //! A grid is every combination of the axes' values. A sample draws `points` settings: a list axis draws one of its
 //! values, a range axis (`{ min = .., max = .., log = true }`, only in a sample) a value uniformly (in log space
-//! with `log`; rounded for an Integer parameter). The `seed` and `cycle` axes stay a grid in a sample, every drawn
-//! setting run on each of them: they are replications of a setting, not settings to search.
+//! with `log`), a Real (an Integer parameter's values are listed: a range is drawn before the FMUs, whose tables
+//! give the types, are read). The `seed` and `cycle` axes stay a grid in a sample, every drawn setting run on each
+//! of them: they are replications of a setting, not settings to search.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
