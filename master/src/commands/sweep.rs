@@ -70,6 +70,20 @@ pub fn run(args: &SweepArgs) -> Result<SweepOutcome> {
         bail!("{}: the sweep has no points", args.file.display());
     }
     let args = &args;
+    if let Some(name) = &args.point {
+        // A point sent by a sweep that checked the whole file before any work: its runs resolve every name again.
+        crate::paths::output_dir(&args.out)?;
+        let r = if point::finished(&args.out, name) {
+            point::read(&args.out, name)?
+        } else {
+            point::run(&sweep, sweep.point(name)?, &args.system, &args.out)?
+        };
+        return Ok(SweepOutcome {
+            out: args.out.clone(),
+            results: vec![r],
+            ran: 1,
+        });
+    }
     // Bad input stops here, before any work.
     let plant = Fmu::load(&plant_path)?;
     let controller = Fmu::load(&controller_path)?;
@@ -83,20 +97,6 @@ pub fn run(args: &SweepArgs) -> Result<SweepOutcome> {
         ray::check_address(address)?;
     }
     crate::paths::output_dir(&args.out)?;
-
-    if let Some(name) = &args.point {
-        let p = sweep.point(name)?;
-        let r = if point::finished(&args.out, name) {
-            point::read(&args.out, name)?
-        } else {
-            point::run(&sweep, p, &args.system, &args.out)?
-        };
-        return Ok(SweepOutcome {
-            out: args.out.clone(),
-            results: vec![r],
-            ran: 1,
-        });
-    }
 
     // One sweep per folder at a time.
     let lock_path = args.out.join(".lock");
