@@ -17,7 +17,8 @@ import pytest
 
 from conftest import FMU_DIR, ROOT
 
-HEVSIM = pathlib.Path(os.environ.get("HEVSIM_BIN", ROOT / "target" / "release" / "hevsim"))
+TARGET = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+HEVSIM = pathlib.Path(os.environ.get("HEVSIM_BIN", TARGET / "release" / "hevsim"))
 RAY = pathlib.Path(sys.executable).with_name("ray")
 
 # Files of a point that must be the same whichever executor ran it (the summaries name paths on the machine).
