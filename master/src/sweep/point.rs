@@ -6,6 +6,9 @@
 //! exists only whole, so a killed sweep never leaves a partial point in DIR, and a point is finished exactly when its
 //! folder holds `point.json`. The partial folder of an interrupted point is kept: its training resumes from its last
 //! commit (`hevsim train`'s resume, byte-identical to an uninterrupted training), its evaluations are redone.
+//!
+//! The evaluations' `summary.json` name the files of the machine that ran them (the FMUs, the Q table where it was
+//! built), as `hevsim evaluate`'s do; everything else a point writes depends on its settings only.
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
