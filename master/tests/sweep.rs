@@ -116,6 +116,7 @@ fn a_grid_gives_one_folder_and_row_per_point() {
         assert!(wall > 0.0, "{line}");
         assert!(c[8].parse::<f64>().unwrap() > 0.0, "a balanced mpg: {line}");
     }
+    assert!(!out.join(".partial").exists(), "nothing half-built is left");
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(
         report.contains("## Best points") && report.contains("| 1 |"),

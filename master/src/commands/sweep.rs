@@ -135,6 +135,8 @@ pub fn run(args: &SweepArgs) -> Result<SweepOutcome> {
         }
     }
     progress.finish();
+    // Only when empty: a point that another sweep file left half-built there stays resumable.
+    let _ = std::fs::remove_dir(args.out.join(point::PARTIAL));
     let results = sweep
         .points
         .iter()
