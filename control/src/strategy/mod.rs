@@ -158,6 +158,13 @@ pub struct StrategyEntry {
     pub build: Constructor,
 }
 
+impl StrategyEntry {
+    /// Whether the strategy learns (trains): some of its run kinds learn.
+    pub fn learns(&self) -> bool {
+        self.run_kinds.iter().any(|k| k.is_learning())
+    }
+}
+
 /// Every strategy, in [`StrategyKind`] order.
 pub const REGISTRY: [StrategyEntry; 5] = [
     StrategyEntry {

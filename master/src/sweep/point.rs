@@ -123,6 +123,7 @@ pub fn run(sweep: &Sweep, p: &Point, system: &SystemArgs, out: &Path) -> Result<
         );
         let sys = load_system(&targs).map_err(context)?;
         let cfg = TrainConfig {
+            strategy: s.strategy.clone(),
             cycle: sweep.cycle_path(&s.cycle),
             warm_start: s.warm_start.clone(),
             iterations: s.iterations,

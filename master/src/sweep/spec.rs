@@ -3,7 +3,7 @@
 //!
 //! ```toml
 //! [base]
-//! strategy = "qlearning"      # qlearning trains; ecms, aecms and pecms are only evaluated
+//! strategy = "qlearning"      # qlearning and supervisor train; ecms, aecms and pecms are only evaluated
 //! warm_start = "ecms"
 //! learning_config = "learning"
 //! cycle = "udds"              # the training cycle
@@ -108,6 +108,13 @@ struct BaseFile {
     set: BTreeMap<String, Scalar>,
 }
 
+/// Whether the strategy called `name` trains (else a point only evaluates it).
+fn learns(name: &str) -> bool {
+    hevsim_control::REGISTRY
+        .iter()
+        .any(|e| e.name == name && e.learns())
+}
+
 fn default_strategy() -> String {
     "qlearning".into()
 }
@@ -163,7 +170,7 @@ pub struct Settings {
 impl Settings {
     /// Whether the point trains (Q-learning) or is only evaluated.
     pub fn trains(&self) -> bool {
-        self.strategy == "qlearning"
+        learns(&self.strategy)
     }
 }
 
@@ -364,7 +371,7 @@ enum Axis {
 
 fn build(file: &Path, f: SweepFile, extra_set: &[String]) -> Result<Sweep> {
     let b = f.base;
-    if b.iterations == 0 && b.strategy == "qlearning" {
+    if b.iterations == 0 && learns(&b.strategy) {
         bail!("base.iterations must be at least 1");
     }
     let mut base_set: Vec<String> = extra_set.to_vec();
