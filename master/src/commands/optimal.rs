@@ -10,7 +10,8 @@ use serde::Serialize;
 
 use super::{write_json, SystemArgs};
 use crate::error::Result;
-use crate::reproduce::analysis::{dp_bound, DpResult};
+use crate::reproduce::dp::dp_bound;
+use hevsim_report::results::DpResult;
 
 #[derive(Debug, Clone, Args)]
 pub struct OptimalArgs {

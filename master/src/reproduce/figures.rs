@@ -4,14 +4,14 @@
 
 use std::path::{Path, PathBuf};
 
-use super::analysis::RunSet;
-use super::{Results, CYCLES, WARM_STARTS};
 use crate::commands::{run_once, RunRequest, SystemArgs};
 use crate::error::{Error, Result};
 use crate::system::ControllerSetup;
 use hevsim_control::{persist, LearningState, QConfig, WarmStart};
 use hevsim_powertrain::maps::Maps;
+use hevsim_report::analysis::{smoothing_window, RunSet};
 use hevsim_report::qtable_figures::q_value_maps;
+use hevsim_report::results::{model, Results, CYCLES, WARM_STARTS};
 use hevsim_report::run_figures::{operating_point_figures, time_series_figure};
 pub use hevsim_report::Figure;
 use hevsim_report::{finite_series, line_chart, read_csv, Band, FigureList, Series};
@@ -68,7 +68,7 @@ pub fn all(r: &Results, system: &SystemArgs, out: &Path) -> Result<Vec<Figure>> 
                 operating_point_figures(
                     &ts,
                     &Maps::embedded_arc(),
-                    super::model(&r.plant).params.fuel_lhv,
+                    model(&r.plant).params.fuel_lhv,
                     &format!("{config}_{ws}_{when}"),
                     &format!("{config}, {ws} start, {when}"),
                     &mut o,
@@ -141,7 +141,7 @@ fn learning_curves(r: &Results, sets: &RunSet, o: &mut FigureList) -> Result<()>
             format!(
                 "{config}: greedy-policy SOC-corrected economy per iteration (trailing mean over {} iterations), mean \
                  and min-max over seeds (Figs. 5, 13); greedy evaluations that did not follow the trace are left out",
-                super::analysis::smoothing_window(r.iterations as usize)
+                smoothing_window(r.iterations as usize)
             ),
         );
         line_chart(

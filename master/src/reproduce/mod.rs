@@ -8,39 +8,33 @@
 //!    predictive adaptive ECMS and the dynamic-programming bound on the same cycles (the DP's control sequence
 //!    also replayed through the plant FMU).
 //! 3. The report: DIR/report.md with the paper's tables beside ours and the targets stated as met or not
-//!    ([`targets`]), DIR/summary.json and DIR/targets.json with the same numbers, and the figures in DIR/figures/.
+//!    (`hevsim_report::targets`), DIR/summary.json and DIR/targets.json with the same numbers, and the figures in
+//!    DIR/figures/. This module runs the models and hands their plain results (`hevsim_report::results`) to the
+//!    report crate, which computes the means, rankings and convergence and writes the text.
 //!
 //! Every economy is reported raw (fuel only), SOC-corrected (net battery energy charged at the stated
 //! equivalence, `hevsim_optimal::economy`) and charge-balanced, with the final SOC beside it.
 
-pub mod analysis;
+pub mod dp;
 pub mod figures;
-pub mod report;
-pub mod targets;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use clap::Args;
-use serde::Serialize;
-
 use crate::commands::{run_once_balanced, write_json, RunRequest, Summary, SystemArgs};
-use crate::error::{Error, Result};
+use crate::error::{io_error, Error, Result};
 use crate::paths;
+use crate::system::metrics::Metrics;
 use crate::system::{ControllerSetup, LoadedSystem};
-use crate::training::{self, curve, TrainConfig, TrainOutcome};
-use analysis::{Economy, RunSet};
-use hevsim_powertrain::maps::Maps;
-use hevsim_powertrain::params::PlantParams;
+use crate::training::{self, curve, TrainConfig};
+use clap::Args;
 use hevsim_powertrain::powertrain::Powertrain;
-
-/// The cycles of the evaluation: (built-in name, label).
-pub const CYCLES: [(&str, &str); 3] = [
-    ("udds", "UDDS"),
-    ("wltc", "WLTC Class 3b"),
-    ("hwfet", "HWFET"),
-];
-pub const WARM_STARTS: [&str; 3] = ["cold", "heuristic", "ecms"];
+use hevsim_report::analysis::RunSet;
+use hevsim_report::results::{
+    Baseline, CurveRow, DpResult, Economy, GreedyRun, Results, Timings, Trained, CYCLES,
+    WARM_STARTS,
+};
+use hevsim_report::{reproduce_report, targets};
 
 /// The cycles of the mixed training: UDDS, HWFET and WLTC in turn.
 pub const MIX: &str = "udds,hwfet,wltc";
@@ -108,54 +102,39 @@ pub struct ReproduceArgs {
     pub system: SystemArgs,
 }
 
-/// One trained (configuration, warm start): its curves and its evaluations.
-#[derive(Debug, Clone, Serialize)]
-pub struct Trained {
-    pub config: String,
-    pub warm_start: String,
-    pub dir: PathBuf,
-    #[serde(skip)]
-    pub rows: Vec<curve::Row>,
-    pub outcome: TrainOutcome,
-    /// Per seed, per cycle: the learned table with learning off.
-    pub eval: Vec<Vec<Economy>>,
+/// One run's economy from the metrics of a run through the FMUs (a run that cannot be rated did not follow the
+/// trace).
+pub fn economy_of(pt: &Powertrain, m: &Metrics) -> Economy {
+    let q = m.drive_quality;
+    Economy {
+        trace_followed: Some(m.trace_followed()),
+        long_excursions: q.map(|q| q.long_excursions),
+        longest_excursion_s: q.map(|q| q.longest_excursion_s),
+        ..Economy::from_fuel(
+            pt,
+            m.fuel_g,
+            m.distance_m,
+            m.soc_initial,
+            m.soc_final,
+            m.time_within_2mph,
+        )
+    }
 }
 
-/// A baseline run on each cycle.
-#[derive(Debug, Clone, Serialize)]
-pub struct Baseline {
-    pub name: String,
-    pub per_cycle: Vec<Economy>,
-}
-
-/// Everything the report is made of.
-#[derive(Debug, Clone, Serialize)]
-pub struct Results {
-    pub out: PathBuf,
-    pub iterations: u64,
-    pub seeds: Vec<u64>,
-    pub configs: Vec<String>,
-    pub trained: Vec<Trained>,
-    pub baselines: Vec<Baseline>,
-    /// The plant's parameters in every run (its arbitration mode among them).
-    pub plant: PlantParams,
-    /// DP on the quasi-static model and its replay through the plant FMU, per cycle.
-    pub dp: Vec<analysis::DpResult>,
-    pub seconds: Timings,
-}
-
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct Timings {
-    pub training: f64,
-    pub evaluation: f64,
-    pub dp: f64,
-    pub report: f64,
-    pub total: f64,
-}
-
-/// The quasi-static powertrain of the plant as the run sets it (the SOC correction, the DP, the figures' maps).
-fn model(plant: &PlantParams) -> Powertrain {
-    Powertrain::new(plant.clone(), Maps::embedded_arc())
+/// What the report reads of a learning-curve row.
+fn curve_row(r: &curve::Row) -> CurveRow {
+    CurveRow {
+        seed: r.seed,
+        exploration_return: r.exploration_return,
+        greedy_return: r.greedy_return,
+        greedy: r.greedy.map(|g| GreedyRun {
+            fuel_g: g.fuel_g,
+            distance_m: g.distance_m,
+            soc_final: g.soc_final,
+            trace_followed: g.trace_followed,
+        }),
+        updates: r.updates,
+    }
 }
 
 fn system_with(args: &SystemArgs, config: &str) -> Result<LoadedSystem> {
@@ -183,7 +162,7 @@ fn evaluate(
         },
         true,
     )?;
-    let e = Economy::of(&sys.plant_model(), &s.metrics).with_balance(s.charge_balanced.as_ref());
+    let e = economy_of(&sys.plant_model(), &s.metrics).with_balance(s.charge_balanced.as_ref());
     Ok((s, e))
 }
 
@@ -292,7 +271,7 @@ pub fn run(args: &ReproduceArgs) -> Result<Results> {
         *evals[r][i].lock().unwrap_or_else(|p| p.into_inner()) = per_cycle;
         Ok(())
     };
-    let side = || -> Result<(Vec<Baseline>, f64, Vec<analysis::DpResult>, f64)> {
+    let side = || -> Result<(Vec<Baseline>, f64, Vec<DpResult>, f64)> {
         let t = Instant::now();
         let mut baselines = Vec::new();
         for strategy in ["ecms", "aecms", "pecms"] {
@@ -317,7 +296,7 @@ pub fn run(args: &ReproduceArgs) -> Result<Results> {
         let t = Instant::now();
         let mut dp = Vec::new();
         for (cycle, _) in CYCLES {
-            dp.push(analysis::dp_bound(
+            dp.push(dp::dp_bound(
                 &baseline_sys,
                 cycle,
                 args.dp_soc_points,
@@ -347,14 +326,15 @@ pub fn run(args: &ReproduceArgs) -> Result<Results> {
     plans_done.sort_by_key(|(((ci, cfg), _), _)| {
         (*ci, WARM_STARTS.iter().position(|w| *w == cfg.warm_start))
     });
-    for (((ci, cfg), outcome), ev) in plans_done {
+    // The outcomes' counts and timings are not in the report: the learning curves are.
+    for (((ci, cfg), _outcome), ev) in plans_done {
         let rows = curve::read(&cfg.out.join("learning_curve.csv"))?;
         trained.push(Trained {
             config: args.configs[*ci].clone(),
+            strategy: cfg.strategy.clone(),
             warm_start: cfg.warm_start.clone(),
             dir: cfg.out.clone(),
-            rows,
-            outcome,
+            rows: rows.iter().map(curve_row).collect(),
             eval: ev
                 .into_iter()
                 .map(|m| m.into_inner().unwrap_or_else(|p| p.into_inner()))
@@ -379,14 +359,16 @@ pub fn run(args: &ReproduceArgs) -> Result<Results> {
     results.seconds.report = t.elapsed().as_secs_f64();
     results.seconds.total = t_all.elapsed().as_secs_f64();
     let sets = RunSet::new(&results);
-    report::write(&results, &sets, &figs, out)?;
+    let md = out.join("report.md");
+    std::fs::write(&md, reproduce_report::markdown(&results, &sets, &figs))
+        .map_err(|e| io_error(&md, "cannot write", e))?;
     write_json(
         &out.join("targets.json"),
         &targets::targets(&results, &sets),
     )?;
     write_json(
         &out.join("summary.json"),
-        &report::summary_json(&results, &sets),
+        &reproduce_report::summary_json(&results, &sets),
     )?;
     eprintln!(
         "hevsim reproduce: {} in {:.1} s (training and evaluation {:.1} s, alongside: baselines {:.1} s, DP {:.1} s; \

@@ -1,150 +1,11 @@
-//! The numbers of the report: economies (raw and SOC-corrected), per-seed curves, convergence, the paper's tables,
-//! the DP bound and the diagnosis of the learning.
-
-use std::path::Path;
+//! The numbers of the report: means over the runs that followed the trace, rankings, per-seed curves and
+//! convergence, the paper's tables and the diagnosis of the learning.
 
 use serde::Serialize;
 
-use super::{Results, Trained, CYCLES};
-use crate::error::{Error, Result};
-use crate::system::metrics::Metrics;
-use crate::system::reference::{self, ReferenceFeed};
-use crate::system::{LoadedSystem, STEP};
-use crate::training::curve::Row;
-use hevsim_control::PowertrainModel;
-use hevsim_optimal::charge_balance::{ChargeBalanced, Method};
-use hevsim_optimal::dp::{self, DpOptions};
-use hevsim_optimal::economy::{FuelEconomy, DEFAULT_EQUIVALENCE_EFFICIENCY};
-use hevsim_powertrain::params::Arbitration;
+use crate::results::{model, CurveRow, Economy, Results, Trained, CYCLES};
+use crate::stats;
 use hevsim_powertrain::powertrain::Powertrain;
-use hevsim_report::stats;
-
-/// One run's economy: fuel only and SOC-corrected, with the SOC and net battery energy beside it.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct Economy {
-    pub mpg: f64,
-    pub corrected_mpg: f64,
-    pub fuel_g: f64,
-    pub distance_m: f64,
-    pub soc_initial: f64,
-    pub soc_final: f64,
-    /// Chemical energy the battery gave (J; positive = drained): the NEC of the correction.
-    pub nec_j: f64,
-    /// |NEC| > 1 % of the fuel energy (SAE J1711).
-    pub nec_flag: bool,
-    pub time_within_2mph: f64,
-    /// The run followed the drive cycle's trace (40 CFR 86.115(c), `hevsim_powertrain::drive_quality`); `None`:
-    /// not known (a learning-curve row of a file without the column). A run with `Some(false)` is invalid: it is
-    /// marked in every table and left out of every mean, best and ranking that compares controllers.
-    pub trace_followed: Option<bool>,
-    /// Excursions of 2 s or more outside the EPA band, and the longest excursion \[s\].
-    pub long_excursions: Option<usize>,
-    pub longest_excursion_s: Option<f64>,
-    /// Charge-balanced mpg (`hevsim_optimal::charge_balance`): the figure controllers are ranked on; NaN when there
-    /// is none (method `none`, or not evaluated: learning curves, the DP).
-    pub balanced_mpg: f64,
-    pub balance_method: Option<Method>,
-    /// Every run the balanced figure is made of followed the trace.
-    pub balanced_trace_followed: bool,
-}
-
-impl Economy {
-    /// This run's economy with the charge-balanced figure of `cb` beside it.
-    pub fn with_balance(self, cb: Option<&ChargeBalanced>) -> Economy {
-        match cb {
-            Some(c) => Economy {
-                balanced_mpg: c.mpg.unwrap_or(f64::NAN),
-                balance_method: Some(c.method),
-                balanced_trace_followed: c.trace_followed,
-                ..self
-            },
-            None => self,
-        }
-    }
-
-    /// The balanced figure when it is valid for ranking (every run it is made of followed the trace), else NaN.
-    pub fn rankable_balanced_mpg(&self) -> f64 {
-        if self.balanced_trace_followed && !self.invalid() {
-            self.balanced_mpg
-        } else {
-            f64::NAN
-        }
-    }
-
-    pub fn from_fuel(
-        pt: &Powertrain,
-        fuel_g: f64,
-        distance_m: f64,
-        soc0: f64,
-        soc1: f64,
-        tracking: f64,
-    ) -> Economy {
-        let e = FuelEconomy::from_soc(
-            pt,
-            fuel_g,
-            distance_m,
-            soc0,
-            soc1,
-            DEFAULT_EQUIVALENCE_EFFICIENCY,
-        );
-        Economy {
-            mpg: e.mpg,
-            corrected_mpg: e.corrected_mpg,
-            fuel_g,
-            distance_m,
-            soc_initial: soc0,
-            soc_final: soc1,
-            nec_j: e.battery_energy_j,
-            nec_flag: e.nec_flag,
-            time_within_2mph: tracking,
-            trace_followed: None,
-            long_excursions: None,
-            longest_excursion_s: None,
-            balanced_mpg: f64::NAN,
-            balance_method: None,
-            balanced_trace_followed: false,
-        }
-    }
-
-    pub fn of(pt: &Powertrain, m: &Metrics) -> Economy {
-        let q = m.drive_quality;
-        Economy {
-            // A run whose trace cannot be rated did not follow it.
-            trace_followed: Some(m.trace_followed()),
-            long_excursions: q.map(|q| q.long_excursions),
-            longest_excursion_s: q.map(|q| q.longest_excursion_s),
-            ..Economy::from_fuel(
-                pt,
-                m.fuel_g,
-                m.distance_m,
-                m.soc_initial,
-                m.soc_final,
-                m.time_within_2mph,
-            )
-        }
-    }
-
-    /// The greedy run recorded in a learning-curve row.
-    pub fn of_row(pt: &Powertrain, r: &Row) -> Option<Economy> {
-        let g = r.greedy?;
-        Some(Economy {
-            trace_followed: g.trace_followed,
-            ..Economy::from_fuel(
-                pt,
-                g.fuel_g,
-                g.distance_m,
-                pt.params.soc_init,
-                g.soc_final,
-                f64::NAN,
-            )
-        })
-    }
-
-    /// Known not to have followed the trace: invalid for any comparison of economies.
-    pub fn invalid(&self) -> bool {
-        self.trace_followed == Some(false)
-    }
-}
 
 /// The cell of a "trace" column for one run.
 pub fn trace_cell(e: &Economy) -> &'static str {
@@ -259,21 +120,18 @@ pub fn candidates(r: &Results, i: usize) -> Vec<Candidate> {
     }
     for tr in &r.trained {
         let runs: Vec<Economy> = tr.eval.iter().map(|c| c[i]).collect();
-        c.push(Candidate::of(
-            &trained_label(&tr.config, &tr.warm_start),
-            &runs,
-        ));
+        c.push(Candidate::of(&trained_label(tr), &runs));
     }
     c
 }
 
 /// A trained set's name in the tables: `Q-learning `paper`, cold start`, `supervisor `supervisor-mix`, ecms start`.
-pub fn trained_label(config: &str, warm_start: &str) -> String {
-    let strategy = match super::learner(config).strategy {
+pub fn trained_label(tr: &Trained) -> String {
+    let strategy = match tr.strategy.as_str() {
         "qlearning" => "Q-learning",
         other => other,
     };
-    format!("{strategy} `{config}`, {warm_start} start")
+    format!("{strategy} `{}`, {} start", tr.config, tr.warm_start)
 }
 
 pub fn baseline_label(name: &str) -> &'static str {
@@ -324,194 +182,10 @@ pub fn invalid_counts(r: &Results) -> Vec<InvalidCount> {
         }
         for tr in &r.trained {
             let runs: Vec<Economy> = tr.eval.iter().map(|c| c[i]).collect();
-            add(trained_label(&tr.config, &tr.warm_start), cycle, &runs);
+            add(trained_label(tr), cycle, &runs);
         }
     }
     out
-}
-
-/// The DP bound of one cycle: on the quasi-static model, and its control sequence replayed through the plant FMU
-/// with the driver in the loop.
-#[derive(Debug, Clone, Serialize)]
-pub struct DpResult {
-    pub cycle: String,
-    pub model: Economy,
-    pub replay: Economy,
-    pub solve_seconds: f64,
-    pub soc_points: usize,
-}
-
-/// Solves the DP on `cycle`, writes its controls (dp_controls.csv, dp_summary.json) into `out`, and replays the
-/// EM torque schedule through the system's plant FMU.
-pub fn dp_bound(
-    sys: &LoadedSystem,
-    cycle: &str,
-    soc_points: usize,
-    out: &Path,
-) -> Result<DpResult> {
-    let pt = sys.plant_model();
-    let c = reference::load_cycle(cycle)?;
-    let opts = DpOptions {
-        soc_points,
-        ..DpOptions::default()
-    };
-    let sol = dp::solve(&pt, &c, &opts).map_err(|e| Error::new(format!("DP on {cycle}: {e}")))?;
-    crate::paths::output_dir(out)?;
-    sol.write_csv(out)
-        .map_err(|e| Error::new(format!("{}: {e}", out.display())))?;
-    let e = &sol.economy;
-    let model = Economy::from_fuel(
-        &pt,
-        e.fuel_g,
-        e.distance_m,
-        sol.soc_init,
-        sol.soc_final,
-        1.0,
-    );
-    // The DP drives the cycle's speed exactly.
-    let model = Economy {
-        trace_followed: Some(true),
-        long_excursions: Some(0),
-        longest_excursion_s: Some(0.0),
-        ..model
-    };
-    let m = match pt.params.arbitration {
-        Arbitration::Follow => {
-            replay_schedule(sys, cycle, &Replay::EmTorque(&sol.em_torque_schedule()))?
-        }
-        Arbitration::Hold => replay_schedule(
-            sys,
-            cycle,
-            &Replay::EngineTorque {
-                model: &pt,
-                engine_torque: &sol.engine_torque_nm,
-            },
-        )?,
-    };
-    Ok(DpResult {
-        cycle: cycle.into(),
-        model,
-        replay: Economy::of(&pt, &m),
-        solve_seconds: sol.solve_time_s,
-        soc_points,
-    })
-}
-
-/// What a replay gives the plant at each step k.
-pub enum Replay<'a> {
-    /// `em[k]` as the EM command, open loop.
-    EmTorque(&'a [f64]),
-    /// The engine torque `engine_torque[k]` (0: engine off): the EM command is the one that leaves the engine
-    /// exactly that torque at the driver's demand and the gear the plant reports at the step start (a supervisor
-    /// that knows the DP's engine decisions). Under `Arbitration::Hold` the engine then keeps that torque over the
-    /// step and the EM follows the driver.
-    EngineTorque {
-        model: &'a Powertrain,
-        engine_torque: &'a [f64],
-    },
-}
-
-impl Replay<'_> {
-    fn command(&self, k: usize, torque_demand: f64, gear: f64) -> f64 {
-        match self {
-            Replay::EmTorque(em) => em.get(k).copied().unwrap_or(0.0),
-            Replay::EngineTorque {
-                model,
-                engine_torque,
-            } => {
-                if torque_demand <= 0.0 {
-                    return 0.0;
-                }
-                let te = engine_torque.get(k).copied().unwrap_or(0.0);
-                let gear = (gear.round() as u8).clamp(1, 4);
-                if te > 0.0 {
-                    model.em_for_engine_torque(gear, torque_demand, te)
-                } else {
-                    // Engine off: the torque ECMS's engine-off candidate uses (rounding cannot leave the engine a
-                    // sliver of demand).
-                    PowertrainModel::electric_torque(*model, 0.0, gear, torque_demand)
-                        .unwrap_or(0.0)
-                }
-            }
-        }
-    }
-}
-
-/// Runs the plant FMU alone over `cycle` with the commands of `replay` (what `hevsim optimal` replays): the
-/// forward result of the DP's decisions with the driver in the loop.
-pub fn replay_schedule(sys: &LoadedSystem, cycle: &str, replay: &Replay) -> Result<Metrics> {
-    let c = reference::load_cycle(cycle)?;
-    let feed = ReferenceFeed::new(&c, STEP)?;
-    let md = sys.plant.description();
-    let vr = |name: &str| {
-        md.variable(name).map(|v| v.value_reference).ok_or_else(|| {
-            Error::new(format!(
-                "plant FMU has no variable {name:?} (the DP replay needs our plant)"
-            ))
-        })
-    };
-    let (v_ref, v_em) = (vr("speed_ref")?, vr("em_torque_cmd")?);
-    let outs = [
-        vr("vehicle_speed")?,
-        vr("soc")?,
-        vr("fuel_mass")?,
-        vr("distance")?,
-        vr("torque_demand")?,
-    ];
-    let v_gear = vr("gear")?;
-    let fmi = |e: crate::fmi::FmiError| Error::from(e).context("DP replay through the plant FMU");
-    let mut p = sys.plant.instantiate("plant-dp-replay").map_err(fmi)?;
-    sys.apply_plant_params(&mut p).map_err(fmi)?;
-    p.setup_experiment(None, feed.t0, Some(feed.end_time()))
-        .map_err(fmi)?;
-    p.enter_initialization_mode().map_err(fmi)?;
-    p.exit_initialization_mode().map_err(fmi)?;
-    let mut o = [0.0; 5];
-    let mut gear = [1];
-    p.get_real(&outs, &mut o).map_err(fmi)?;
-    p.get_integer(&[v_gear], &mut gear).map_err(fmi)?;
-    let soc0 = o[1];
-    let (mut within, mut max_err) = (1usize, 0.0f64);
-    let mut time = Vec::with_capacity(feed.steps + 1);
-    let mut target = Vec::with_capacity(feed.steps + 1);
-    let mut driven = Vec::with_capacity(feed.steps + 1);
-    time.push(feed.t0);
-    target.push(feed.at_point[0]);
-    driven.push(o[0]);
-    for k in 0..feed.steps {
-        let (v, slope) = feed.input(k, sys.wiring.feeding);
-        p.set_real(
-            &[v_ref, v_em],
-            &[v, replay.command(k, o[4], gear[0] as f64)],
-        )
-        .map_err(fmi)?;
-        if sys.wiring.feeding == reference::Feeding::InputDerivatives {
-            p.set_real_input_derivatives(&[v_ref], &[1], &[slope])
-                .map_err(fmi)?;
-        }
-        p.do_step(feed.time(k), STEP).map_err(fmi)?;
-        p.get_real(&outs, &mut o).map_err(fmi)?;
-        p.get_integer(&[v_gear], &mut gear).map_err(fmi)?;
-        let err = (o[0] - feed.at_point[k + 1]).abs();
-        time.push(feed.time(k + 1));
-        target.push(feed.at_point[k + 1]);
-        driven.push(o[0]);
-        max_err = max_err.max(err);
-        within += (err <= 2.0 * hevsim_powertrain::units::MPH_TO_MPS) as usize;
-    }
-    p.terminate().map_err(fmi)?;
-    Ok(Metrics {
-        mpg: hevsim_powertrain::units::mpg(o[3], o[2]),
-        fuel_g: o[2],
-        distance_m: o[3],
-        soc_initial: soc0,
-        soc_final: o[1],
-        max_speed_error_mps: max_err,
-        battery_energy_net_j: f64::NAN,
-        time_within_2mph: within as f64 / (feed.steps + 1) as f64,
-        points: feed.steps + 1,
-        drive_quality: crate::system::metrics::rate(&time, &target, &driven, &sys.wiring.road),
-    })
 }
 
 /// Per trained set: the per-seed curves and the figures the tables are built from.
@@ -619,7 +293,7 @@ impl SetStats {
         let mut gaps = vec![];
         let (mut invalid_rows, mut final_invalid) = (0usize, 0usize);
         for &s in &seeds {
-            let rows: Vec<&Row> = tr.rows.iter().filter(|r| r.seed == s).collect();
+            let rows: Vec<&CurveRow> = tr.rows.iter().filter(|r| r.seed == s).collect();
             // A greedy evaluation that did not follow the trace is left out of the curve (NaN), of its smoothing
             // and of every mean below.
             let ec: Vec<Option<Economy>> = rows
@@ -744,7 +418,7 @@ pub struct RunSet {
 
 impl RunSet {
     pub fn new(r: &Results) -> RunSet {
-        let pt = super::model(&r.plant);
+        let pt = model(&r.plant);
         let mut sets: Vec<SetStats> = r.trained.iter().map(|t| SetStats::new(t, &pt)).collect();
         for i in 0..sets.len() {
             let cold = sets
@@ -810,14 +484,11 @@ pub mod paper {
     ];
 }
 
-pub fn cycle_label(cycle: &str) -> &'static str {
-    CYCLES.iter().find(|c| c.0 == cycle).map_or("?", |c| c.1)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::training::curve::Greedy;
+    use crate::results::{Baseline, GreedyRun, Timings};
+    use hevsim_optimal::charge_balance::Method;
     use hevsim_powertrain::params::PlantParams;
     use hevsim_powertrain::units::{G_PER_US_GALLON, M_PER_MILE};
 
@@ -991,18 +662,14 @@ mod tests {
 
     /// A learning-curve row whose greedy run gives `mpg` (`None`: no greedy run yet), the SOC back at its start so
     /// that the corrected figure equals the raw one.
-    fn row(seed: u64, iteration: u64, mpg: Option<f64>, followed: bool) -> Row {
-        Row {
-            iteration,
+    fn row(seed: u64, iteration: u64, mpg: Option<f64>, followed: bool) -> CurveRow {
+        CurveRow {
             seed,
             exploration_return: 0.0,
-            accepted: true,
             greedy_return: 0.0,
-            greedy: mpg.map(|mpg| Greedy {
-                mpg,
+            greedy: mpg.map(|mpg| GreedyRun {
                 fuel_g: 10.0 * G_PER_US_GALLON / mpg,
                 soc_final: PlantParams::default().soc_init,
-                battery_energy_j: 0.0,
                 distance_m: 10.0 * M_PER_MILE,
                 trace_followed: Some(followed),
             }),
@@ -1022,20 +689,17 @@ mod tests {
                 }
             }
         }
+        let strategy = if config.starts_with("supervisor") {
+            "supervisor"
+        } else {
+            "qlearning"
+        };
         Trained {
             config: config.into(),
+            strategy: strategy.into(),
             warm_start: warm_start.into(),
             dir: std::path::PathBuf::new(),
             rows,
-            outcome: crate::training::TrainOutcome {
-                cycle: "udds".into(),
-                warm_start: warm_start.into(),
-                iterations: n as u64,
-                seeds: vec![],
-                wall_seconds: 0.0,
-                episodes: 0,
-                loop_seconds: 0.0,
-            },
             eval: vec![],
         }
     }
@@ -1050,7 +714,7 @@ mod tests {
             baselines: vec![],
             plant: PlantParams::default(),
             dp: vec![],
-            seconds: super::super::Timings::default(),
+            seconds: Timings::default(),
         }
     }
 
@@ -1194,8 +858,9 @@ mod tests {
         // interleaved by seed: a gap is taken within a seed only.
         let seed1 = [(1.0, 1.5, 1), (1.0, 1.5, 1), (2.0, 3.0, 2), (3.5, 3.0, 3)];
         let seed2 = [(9.0, 9.0, 1), (8.0, 9.0, 1), (7.0, 9.0, 1), (9.0, 9.0, 1)];
-        for r in &mut tr.rows {
-            let (e, g, u) = if r.seed == 1 { seed1 } else { seed2 }[r.iteration as usize - 1];
+        for (j, r) in tr.rows.iter_mut().enumerate() {
+            // Two seeds interleaved: row j is iteration j / 2 + 1.
+            let (e, g, u) = if r.seed == 1 { seed1 } else { seed2 }[j / 2];
             (r.exploration_return, r.greedy_return, r.updates) = (e, g, u);
         }
         let sets = RunSet::new(&results(vec![tr]));
@@ -1255,8 +920,7 @@ mod tests {
     /// The targets of a trained configuration from synthetic results: met and not met on hand-made figures.
     #[test]
     fn targets_are_met_or_not_on_the_measured_figures() {
-        use super::super::targets::targets;
-        use super::super::Baseline;
+        use crate::targets::targets;
         use hevsim_powertrain::params::Arbitration;
         // Cold start: 50 for 10 iterations, then 55; ECMS start: 55 from the start. Two seeds each.
         let cold_curve = pieces(&[(10, 50.0), (20, 55.0)]);

@@ -1,21 +1,20 @@
-//! DIR/report.md and DIR/summary.json.
+//! The text of `hevsim reproduce`'s DIR/report.md and the contents of its DIR/summary.json, from the results the
+//! caller ran and the figures it wrote; the caller writes the files.
 
 use std::fmt::Write as _;
-use std::path::Path;
 
 use serde::Serialize;
 
-use super::analysis::{
-    self, baseline_label, cycle_label, eval_stats, paper, trace_cell, trace_cell_of, RunSet,
-    SetStats, ValidMean,
+use crate::analysis::{
+    self, baseline_label, eval_stats, paper, trace_cell, trace_cell_of, RunSet, SetStats, ValidMean,
 };
-use super::figures::Figure;
-use super::{Results, CYCLES, WARM_STARTS};
-use crate::error::{io_error, Result};
+use crate::cells::{decimal2_cell, iteration_cell, iterations_cell, mean_sd_cell};
+use crate::qtable_figures::q_table_facts;
+use crate::results::{
+    cycle_label, Baseline, DpResult, Economy, Results, Timings, CYCLES, WARM_STARTS,
+};
+use crate::{targets, Figure, Table};
 use hevsim_optimal::charge_balance::Method;
-use hevsim_report::cells::{decimal2_cell, iteration_cell, iterations_cell, mean_sd_cell};
-use hevsim_report::qtable_figures::q_table_facts;
-use hevsim_report::Table;
 
 /// A mean over seeds, with how many seeds it leaves out for not following the trace.
 fn pm_valid(v: &ValidMean) -> String {
@@ -42,7 +41,7 @@ fn pm_valid_balanced(v: &ValidMean) -> String {
 }
 
 /// `[regression]`, `[repeats]` or `[none]`: how a run's balanced figure was obtained.
-fn method_tag(e: &analysis::Economy) -> &'static str {
+fn method_tag(e: &Economy) -> &'static str {
     match e.balance_method {
         Some(Method::J1711Regression) => "[J1711 regression]",
         Some(Method::RepeatUntilSustaining) => "[repeats]",
@@ -52,7 +51,7 @@ fn method_tag(e: &analysis::Economy) -> &'static str {
 }
 
 /// One run's balanced figure with its method and validity.
-fn balanced_cell(e: &analysis::Economy) -> String {
+fn balanced_cell(e: &Economy) -> String {
     match e.balance_method {
         Some(Method::None) => "none: not charge-sustaining after the repeats".into(),
         None => "not evaluated".into(),
@@ -68,7 +67,7 @@ fn balanced_cell(e: &analysis::Economy) -> String {
 }
 
 /// The balanced figure over seeds: the mean over the valid ones and the methods used.
-fn balanced_of(runs: &[analysis::Economy]) -> String {
+fn balanced_of(runs: &[Economy]) -> String {
     let v = ValidMean::balanced(runs);
     let mut methods: Vec<&str> = runs.iter().map(method_tag).collect();
     methods.sort_unstable();
@@ -76,7 +75,8 @@ fn balanced_of(runs: &[analysis::Economy]) -> String {
     format!("{} {}", pm_valid_balanced(&v), methods.join(" "))
 }
 
-pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<()> {
+/// The report's Markdown: every table, the targets, the diagnosis, the reading and the list of `figs`.
+pub fn markdown(r: &Results, sets: &RunSet, figs: &[Figure]) -> String {
     let mut md = String::new();
     let k = r.seeds.len();
     let _ = writeln!(
@@ -146,7 +146,7 @@ pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<
          (the paper's measure, computed the same way for every start), and, in brackets, of the run's own smoothed \
          final value. `not reached` if it never stays there.\n",
         r.iterations,
-        super::analysis::smoothing_window(r.iterations as usize)
+        analysis::smoothing_window(r.iterations as usize)
     );
     for config in &r.configs {
         let _ = writeln!(md, "### Configuration `{config}`\n");
@@ -266,7 +266,7 @@ pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<
             let st = eval_stats(tr, i);
             t.row(&[
                 label.to_string(),
-                analysis::trained_label(&tr.config, &tr.warm_start),
+                analysis::trained_label(tr),
                 balanced_of(&st.runs),
                 pm_valid(&st.raw),
                 pm_valid(&st.corrected),
@@ -309,7 +309,7 @@ pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<
     let dp_of = |i: usize| r.dp.get(i).map_or(f64::NAN, |d| d.model.corrected_mpg);
     let cell = |v: f64, i: usize| format!("{} ({:.1} %)", decimal2_cell(v), 100.0 * v / dp_of(i));
     // A run off the trace, or without a valid balanced figure, is shown, marked, and not set against the bound.
-    let run_cell = |e: &analysis::Economy, i: usize| {
+    let run_cell = |e: &Economy, i: usize| {
         if e.invalid() {
             format!("{} — NOT followed", decimal2_cell(e.balanced_mpg))
         } else if e.rankable_balanced_mpg().is_finite() {
@@ -370,10 +370,7 @@ pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<
             })
             .collect();
         t.row(&[
-            format!(
-                "{} (mean)",
-                analysis::trained_label(&tr.config, &tr.warm_start)
-            ),
+            format!("{} (mean)", analysis::trained_label(tr)),
             cells[0].clone(),
             cells[1].clone(),
             cells[2].clone(),
@@ -390,10 +387,7 @@ pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<
             .join(", ")
     );
 
-    md.push_str(&super::targets::markdown(
-        r,
-        &super::targets::targets(r, sets),
-    ));
+    md.push_str(&targets::markdown(r, &targets::targets(r, sets)));
     // Trace validity and the ranking.
     let _ = writeln!(md, "## Trace validity\n");
     let _ = writeln!(
@@ -531,8 +525,7 @@ pub fn write(r: &Results, sets: &RunSet, figs: &[Figure], out: &Path) -> Result<
     for f in figs {
         let _ = writeln!(md, "- [{}]({})", f.caption, f.file);
     }
-    std::fs::write(out.join("report.md"), md)
-        .map_err(|e| io_error(&out.join("report.md"), "cannot write", e))
+    md
 }
 
 /// A short reading of the numbers, written from the numbers.
@@ -659,9 +652,9 @@ struct Summary<'a> {
     /// Per cycle, the controllers ranked over the runs that followed the trace.
     ranking: Vec<(String, analysis::Ranking)>,
     evaluation: Vec<EvalRow>,
-    baselines: &'a [super::Baseline],
-    dp: &'a [super::analysis::DpResult],
-    seconds: &'a super::Timings,
+    baselines: &'a [Baseline],
+    dp: &'a [DpResult],
+    seconds: &'a Timings,
 }
 
 #[derive(Serialize)]
@@ -669,9 +662,10 @@ struct EvalRow {
     config: String,
     warm_start: String,
     cycle: String,
-    per_seed: Vec<super::analysis::Economy>,
+    per_seed: Vec<Economy>,
 }
 
+/// What DIR/summary.json holds: the same numbers as the report.
 pub fn summary_json<'a>(r: &'a Results, sets: &'a RunSet) -> impl Serialize + 'a {
     let mut evaluation = Vec::new();
     for tr in &r.trained {
@@ -699,5 +693,158 @@ pub fn summary_json<'a>(r: &'a Results, sets: &'a RunSet) -> impl Serialize + 'a
         baselines: &r.baselines,
         dp: &r.dp,
         seconds: &r.seconds,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::results::{CurveRow, GreedyRun, Trained};
+    use hevsim_powertrain::params::PlantParams;
+    use std::path::PathBuf;
+
+    /// A run of `mpg` (raw = corrected = balanced, by J1711 regression) that followed the trace or not.
+    fn run(mpg: f64, followed: bool) -> Economy {
+        Economy {
+            mpg,
+            corrected_mpg: mpg,
+            fuel_g: 400.0,
+            distance_m: 12000.0,
+            soc_initial: 0.6,
+            soc_final: 0.6,
+            nec_j: 0.0,
+            nec_flag: false,
+            time_within_2mph: 1.0,
+            trace_followed: Some(followed),
+            long_excursions: Some(if followed { 0 } else { 1 }),
+            longest_excursion_s: Some(if followed { 0.0 } else { 29.0 }),
+            balanced_mpg: mpg,
+            balance_method: Some(Method::J1711Regression),
+            balanced_trace_followed: followed,
+        }
+    }
+
+    fn trained(warm_start: &str, eval: Vec<Vec<Economy>>) -> Trained {
+        let rows = (0..10)
+            .flat_map(|i| {
+                [1, 2].map(|seed| CurveRow {
+                    seed,
+                    exploration_return: 0.0,
+                    greedy_return: 0.0,
+                    greedy: Some(GreedyRun {
+                        fuel_g: 400.0,
+                        distance_m: 12000.0,
+                        soc_final: 0.6,
+                        trace_followed: Some(true),
+                    }),
+                    updates: i,
+                })
+            })
+            .collect();
+        Trained {
+            config: "learning".into(),
+            strategy: "qlearning".into(),
+            warm_start: warm_start.into(),
+            dir: PathBuf::from("no-such-folder"),
+            rows,
+            eval,
+        }
+    }
+
+    fn results() -> Results {
+        let seeds = |wltc_followed: bool| {
+            vec![
+                vec![run(50.0, true), run(40.0, true), run(45.0, true)],
+                vec![run(52.0, true), run(60.0, wltc_followed), run(45.0, true)],
+            ]
+        };
+        Results {
+            out: PathBuf::from("no-such-folder"),
+            iterations: 10,
+            seeds: vec![1, 2],
+            configs: vec!["learning".into()],
+            trained: vec![trained("cold", seeds(true)), trained("ecms", seeds(false))],
+            baselines: vec![Baseline {
+                name: "ecms".into(),
+                per_cycle: vec![run(48.0, true), run(41.0, true), run(44.0, true)],
+            }],
+            plant: PlantParams::default(),
+            dp: vec![],
+            seconds: Timings::default(),
+        }
+    }
+
+    #[test]
+    fn the_report_counts_and_marks_the_runs_off_the_trace_and_ranks_the_others() {
+        let r = results();
+        let sets = RunSet::new(&r);
+        let figs = [Figure {
+            caption: "a figure".into(),
+            file: "figures/a.svg".into(),
+        }];
+        let md = markdown(&r, &sets, &figs);
+        // Per cycle: the ECMS run and two sets of two seeds; the ECMS start's second seed left the trace on WLTC.
+        assert!(
+            md.contains("Evaluation runs that did not follow the trace: **1 of 15**"),
+            "{md}"
+        );
+        assert!(md.contains(
+            "| WLTC Class 3b | Q-learning `learning`, ecms start | 40.00 ± 0.00 (1 of 2 without a valid figure) [J1711 regression] |"
+        ), "{md}");
+        assert!(md.contains("NOT followed by 1 of 2 (excluded from the means)"));
+        // On WLTC the cold start's mean (50) ranks above ECMS (41), and the ECMS start's valid seed (40) below it: its other seed
+        // is out of the mean, not ranked on.
+        assert!(md
+            .contains("| WLTC Class 3b | 1 | Q-learning `learning`, cold start | 50.00 ± 14.14 |"));
+        assert!(md.contains("| WLTC Class 3b | 3 | Q-learning `learning`, ecms start | 40.00 ± 0.00 (1 of 2 without a valid figure) | 40.00 ± 0.00 (1 of 2 excluded) |"));
+        for section in [
+            "## Targets",
+            "## Trace validity",
+            "## Reading",
+            "## Figures",
+        ] {
+            assert!(md.contains(section), "no {section}");
+        }
+        assert!(md.contains("- [a figure](figures/a.svg)"));
+        // No initial or final table on disk: the diagnosis says so rather than inventing values.
+        assert!(
+            md.contains(
+                "| learning | ecms | 18 / 20 | 0.0000 / 0.0000 / 0.0000 | 0 of 18 | – | – |"
+            ),
+            "{md}"
+        );
+    }
+
+    #[test]
+    fn the_summary_holds_the_same_counts_and_rankings() {
+        let r = results();
+        let sets = RunSet::new(&r);
+        let v = serde_json::to_value(summary_json(&r, &sets)).unwrap();
+        let validity = v["trace_validity"].as_array().unwrap();
+        assert_eq!(validity.len(), 9, "three controllers on three cycles");
+        let off: u64 = validity
+            .iter()
+            .map(|c| c["not_followed"].as_u64().unwrap())
+            .sum();
+        assert_eq!(off, 1);
+        let wltc = &v["ranking"][1];
+        assert_eq!(wltc[0], "wltc");
+        let names: Vec<&str> = wltc[1]["ranked"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c["name"].as_str().unwrap())
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "Q-learning `learning`, cold start",
+                "ECMS",
+                "Q-learning `learning`, ecms start"
+            ]
+        );
+        // Every seed's evaluation of every set on every cycle.
+        assert_eq!(v["evaluation"].as_array().unwrap().len(), 6);
+        assert_eq!(v["sets"].as_array().unwrap().len(), 2);
     }
 }

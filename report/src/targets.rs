@@ -16,8 +16,8 @@
 
 use serde::Serialize;
 
-use super::analysis::{cycle_label, eval_stats, RunSet, ValidMean};
-use super::{Results, CYCLES};
+use crate::analysis::{eval_stats, RunSet, ValidMean};
+use crate::results::{cycle_label, Results, CYCLES};
 use hevsim_powertrain::params::Arbitration;
 
 /// One target of one configuration.
