@@ -5,11 +5,13 @@
 //! `hevsim reproduce`: the master runs the experiments and hands over their [`results::Results`]; the means,
 //! rankings, convergence, targets and the report's text are computed here.
 
-pub mod analysis;
 pub mod cells;
 pub mod columns;
+pub mod comparison;
 pub mod figure_list;
 pub mod figures;
+pub mod learning_stats;
+pub mod paper;
 pub mod qtable_figures;
 pub mod reproduce_report;
 pub mod results;
@@ -17,6 +19,8 @@ pub mod run_figures;
 pub mod stats;
 pub mod table;
 pub mod targets;
+#[cfg(test)]
+mod test_data;
 
 pub use columns::{read_csv, Columns};
 pub use figure_list::{Figure, FigureList};

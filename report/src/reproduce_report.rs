@@ -5,10 +5,12 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
-use crate::analysis::{
-    self, baseline_label, eval_stats, paper, trace_cell, trace_cell_of, RunSet, SetStats, ValidMean,
-};
 use crate::cells::{decimal2_cell, iteration_cell, iterations_cell, mean_sd_cell};
+use crate::comparison::{
+    self, baseline_label, eval_stats, trace_cell, trace_cell_of, trained_label, ValidMean,
+};
+use crate::learning_stats::{self, RunSet, SetStats};
+use crate::paper;
 use crate::qtable_figures::q_table_facts;
 use crate::results::{
     cycle_label, Baseline, DpResult, Economy, Results, Timings, CYCLES, WARM_STARTS,
@@ -121,7 +123,7 @@ pub fn markdown(r: &Results, sets: &RunSet, figs: &[Figure]) -> String {
         r.seconds.report,
     );
 
-    let invalid = analysis::invalid_counts(r);
+    let invalid = comparison::invalid_counts(r);
     let (bad, all) = invalid
         .iter()
         .fold((0, 0), |(b, a), c| (b + c.not_followed, a + c.runs));
@@ -146,7 +148,7 @@ pub fn markdown(r: &Results, sets: &RunSet, figs: &[Figure]) -> String {
          (the paper's measure, computed the same way for every start), and, in brackets, of the run's own smoothed \
          final value. `not reached` if it never stays there.\n",
         r.iterations,
-        analysis::smoothing_window(r.iterations as usize)
+        learning_stats::smoothing_window(r.iterations as usize)
     );
     for config in &r.configs {
         let _ = writeln!(md, "### Configuration `{config}`\n");
@@ -207,7 +209,7 @@ pub fn markdown(r: &Results, sets: &RunSet, figs: &[Figure]) -> String {
             let (Some(c), Some(w)) = (sets.get(config, "cold"), sets.get(config, ws)) else {
                 return "–".into();
             };
-            match analysis::reduction_against_cold(c, w) {
+            match learning_stats::reduction_against_cold(c, w) {
                 Some(x) => format!("{:.1} %", 100.0 * x),
                 None => "not defined (a start never converged)".into(),
             }
@@ -266,7 +268,7 @@ pub fn markdown(r: &Results, sets: &RunSet, figs: &[Figure]) -> String {
             let st = eval_stats(tr, i);
             t.row(&[
                 label.to_string(),
-                analysis::trained_label(tr),
+                trained_label(tr),
                 balanced_of(&st.runs),
                 pm_valid(&st.raw),
                 pm_valid(&st.corrected),
@@ -370,7 +372,7 @@ pub fn markdown(r: &Results, sets: &RunSet, figs: &[Figure]) -> String {
             })
             .collect();
         t.row(&[
-            format!("{} (mean)", analysis::trained_label(tr)),
+            format!("{} (mean)", trained_label(tr)),
             cells[0].clone(),
             cells[1].clone(),
             cells[2].clone(),
@@ -437,7 +439,7 @@ pub fn markdown(r: &Results, sets: &RunSet, figs: &[Figure]) -> String {
         "corrected mpg",
     ]);
     for (i, (_, label)) in CYCLES.iter().enumerate() {
-        let ranking = analysis::rank(analysis::candidates(r, i));
+        let ranking = comparison::rank(comparison::candidates(r, i));
         for (k, c) in ranking.ranked.iter().enumerate() {
             t.row(&[
                 label.to_string(),
@@ -605,7 +607,7 @@ fn reading(r: &Results, sets: &RunSet) -> String {
         }
     }
     // The testbed's own targets: every run on the trace, the adaptive baselines near the bound.
-    let invalid = analysis::invalid_counts(r);
+    let invalid = comparison::invalid_counts(r);
     let off: usize = invalid.iter().map(|c| c.not_followed).sum();
     let all: usize = invalid.iter().map(|c| c.runs).sum();
     let mut near = Vec::new();
@@ -648,9 +650,9 @@ struct Summary<'a> {
     configs: &'a [String],
     sets: &'a [SetStats],
     /// Every run's economy carries `trace_followed`; this counts the runs that did not follow the trace.
-    trace_validity: Vec<analysis::InvalidCount>,
+    trace_validity: Vec<comparison::InvalidCount>,
     /// Per cycle, the controllers ranked over the runs that followed the trace.
-    ranking: Vec<(String, analysis::Ranking)>,
+    ranking: Vec<(String, comparison::Ranking)>,
     evaluation: Vec<EvalRow>,
     baselines: &'a [Baseline],
     dp: &'a [DpResult],
@@ -683,11 +685,16 @@ pub fn summary_json<'a>(r: &'a Results, sets: &'a RunSet) -> impl Serialize + 'a
         seeds: &r.seeds,
         configs: &r.configs,
         sets: &sets.sets,
-        trace_validity: analysis::invalid_counts(r),
+        trace_validity: comparison::invalid_counts(r),
         ranking: CYCLES
             .iter()
             .enumerate()
-            .map(|(i, (c, _))| (c.to_string(), analysis::rank(analysis::candidates(r, i))))
+            .map(|(i, (c, _))| {
+                (
+                    c.to_string(),
+                    comparison::rank(comparison::candidates(r, i)),
+                )
+            })
             .collect(),
         evaluation,
         baselines: &r.baselines,
@@ -700,29 +707,9 @@ pub fn summary_json<'a>(r: &'a Results, sets: &'a RunSet) -> impl Serialize + 'a
 mod tests {
     use super::*;
     use crate::results::{CurveRow, GreedyRun, Trained};
+    use crate::test_data::run;
     use hevsim_powertrain::params::PlantParams;
     use std::path::PathBuf;
-
-    /// A run of `mpg` (raw = corrected = balanced, by J1711 regression) that followed the trace or not.
-    fn run(mpg: f64, followed: bool) -> Economy {
-        Economy {
-            mpg,
-            corrected_mpg: mpg,
-            fuel_g: 400.0,
-            distance_m: 12000.0,
-            soc_initial: 0.6,
-            soc_final: 0.6,
-            nec_j: 0.0,
-            nec_flag: false,
-            time_within_2mph: 1.0,
-            trace_followed: Some(followed),
-            long_excursions: Some(if followed { 0 } else { 1 }),
-            longest_excursion_s: Some(if followed { 0.0 } else { 29.0 }),
-            balanced_mpg: mpg,
-            balance_method: Some(Method::J1711Regression),
-            balanced_trace_followed: followed,
-        }
-    }
 
     fn trained(warm_start: &str, eval: Vec<Vec<Economy>>) -> Trained {
         let rows = (0..10)

@@ -33,6 +33,11 @@ pub fn std_dev(xs: &[f64]) -> f64 {
     (xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (xs.len() - 1) as f64).sqrt()
 }
 
+/// Mean and sample standard deviation.
+pub fn mean_sd(xs: &[f64]) -> (f64, f64) {
+    (mean(xs), std_dev(xs))
+}
+
 /// Trailing mean over `window` values (fewer at the start): the greedy policy's economy jumps from one
 /// iteration to the next, and convergence is judged on this smoothed curve.
 pub fn trailing_mean(curve: &[f64], window: usize) -> Vec<f64> {

@@ -16,7 +16,8 @@
 
 use serde::Serialize;
 
-use crate::analysis::{eval_stats, RunSet, ValidMean};
+use crate::comparison::{eval_stats, ValidMean};
+use crate::learning_stats::RunSet;
 use crate::results::{cycle_label, Results, CYCLES};
 use hevsim_powertrain::params::Arbitration;
 
@@ -201,4 +202,71 @@ pub fn markdown(r: &Results, targets: &[Target]) -> String {
     }
     md.push('\n');
     md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::results::Baseline;
+    use crate::test_data::{pieces, results, run, trained};
+
+    /// The targets of a trained configuration from synthetic results: met and not met on hand-made figures.
+    #[test]
+    fn targets_are_met_or_not_on_the_measured_figures() {
+        use hevsim_powertrain::params::Arbitration;
+        // Cold start: 50 for 10 iterations, then 55; ECMS start: 55 from the start. Two seeds each.
+        let cold_curve = pieces(&[(10, 50.0), (20, 55.0)]);
+        let warm_curve = pieces(&[(30, 55.0)]);
+        let mut cold = trained("supervisor", "cold", &[cold_curve.clone(), cold_curve]);
+        let mut warm = trained("supervisor", "ecms", &[warm_curve.clone(), warm_curve]);
+        // Evaluations: UDDS, WLTC, HWFET per seed.
+        let seeds = [[55.0, 44.0, 48.0], [55.2, 44.1, 48.0]];
+        for t in [&mut cold, &mut warm] {
+            t.eval = seeds
+                .iter()
+                .map(|c| c.iter().map(|&m| run(m, true)).collect())
+                .collect();
+        }
+        let baseline = |name: &str, v: [f64; 3]| Baseline {
+            name: name.into(),
+            per_cycle: v.iter().map(|&m| run(m, true)).collect(),
+        };
+        let mut r = results(vec![cold, warm]);
+        r.configs = vec!["supervisor".into()];
+        r.baselines = vec![
+            baseline("ecms", [50.0, 40.0, 45.0]),
+            baseline("pecms", [54.0, 44.2, 47.0]),
+        ];
+        r.plant.arbitration = Arbitration::Follow;
+        let sets = RunSet::new(&r);
+        let t = targets(&r, &sets);
+        let met = |what: &str| {
+            t.iter()
+                .find(|x| x.target.contains(what))
+                .unwrap_or_else(|| panic!("no target {what}: {t:?}"))
+                .met
+        };
+        assert_eq!(met("followed the trace"), Some(true));
+        assert_eq!(met("spread"), Some(true), "{t:?}");
+        // 55.1 against 1.08 x 50 = 54
+        assert_eq!(met("8 % above ECMS"), Some(true));
+        assert_eq!(met("UDDS: at or above predictive"), Some(true));
+        // WLTC 44.05 against 44.2
+        assert_eq!(met("WLTC Class 3b: at or above predictive"), Some(false));
+        assert_eq!(met("HWFET: at or above predictive"), Some(true));
+        // The ECMS start converges at once, the cold start after 10 iterations (window 3): a third or less.
+        assert_eq!(met("a third of the cold start"), Some(true), "{t:?}");
+
+        // Under hold: the DP target is not measurable without the DP; a seed off the trace breaks validity and
+        // leaves the spread to one seed.
+        r.plant.arbitration = Arbitration::Hold;
+        r.trained[1].eval[1][0] = run(55.2, false);
+        let t = targets(&r, &RunSet::new(&r));
+        let find = |what: &str| t.iter().find(|x| x.target.contains(what)).unwrap().clone();
+        assert_eq!(find("followed the trace").met, Some(false));
+        assert!(find("followed the trace").measured.starts_with("1 of 6"));
+        assert_eq!(find("98 % of the quasi-static DP").met, None);
+        assert!(t.iter().all(|x| !x.target.contains("8 % above ECMS")));
+        assert_eq!(find("UDDS: at or above predictive").met, Some(true));
+    }
 }

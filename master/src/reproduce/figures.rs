@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 use crate::system::ControllerSetup;
 use hevsim_control::{persist, LearningState, QConfig, WarmStart};
 use hevsim_powertrain::maps::Maps;
-use hevsim_report::analysis::{smoothing_window, RunSet};
+use hevsim_report::learning_stats::{smoothing_window, RunSet};
 use hevsim_report::qtable_figures::q_value_maps;
 use hevsim_report::results::{model, Results, CYCLES, WARM_STARTS};
 use hevsim_report::run_figures::{operating_point_figures, time_series_figure};

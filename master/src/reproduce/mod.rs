@@ -29,7 +29,7 @@ use crate::system::{ControllerSetup, LoadedSystem};
 use crate::training::{self, curve, TrainConfig};
 use clap::Args;
 use hevsim_powertrain::powertrain::Powertrain;
-use hevsim_report::analysis::RunSet;
+use hevsim_report::learning_stats::RunSet;
 use hevsim_report::results::{
     Baseline, CurveRow, DpResult, Economy, GreedyRun, Results, Timings, Trained, CYCLES,
     WARM_STARTS,
