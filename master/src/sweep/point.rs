@@ -22,9 +22,10 @@ use crate::commands::{
     load_system, run_once_balanced, write_json, RunRequest, Summary, SystemArgs,
 };
 use crate::error::{io_error, Error, Result};
-use crate::reproduce::analysis::{smoothing_window, trailing_mean_of_finite, Economy};
 use crate::system::ControllerSetup;
 use crate::training::{self, curve, TrainConfig};
+use hevsim_report::learning_stats::{smoothing_window, trailing_mean_of_finite};
+use hevsim_report::results::Economy;
 
 /// The folder under DIR where points are built.
 pub const PARTIAL: &str = ".partial";
@@ -145,7 +146,7 @@ pub fn run(sweep: &Sweep, p: &Point, system: &SystemArgs, out: &Path) -> Result<
         let corrected: Vec<f64> = rows
             .iter()
             .map(|r| {
-                Economy::of_row(&pt, r)
+                Economy::of_row(&pt, &r.report_row())
                     .filter(|e| !e.invalid())
                     .map_or(f64::NAN, |e| e.corrected_mpg)
             })

@@ -221,6 +221,24 @@ impl CurveWriter {
     }
 }
 
+impl Row {
+    /// What the report (hevsim-report) reads of a learning-curve row.
+    pub fn report_row(&self) -> hevsim_report::results::CurveRow {
+        hevsim_report::results::CurveRow {
+            seed: self.seed,
+            exploration_return: self.exploration_return,
+            greedy_return: self.greedy_return,
+            greedy: self.greedy.map(|g| hevsim_report::results::GreedyRun {
+                fuel_g: g.fuel_g,
+                distance_m: g.distance_m,
+                soc_final: g.soc_final,
+                trace_followed: g.trace_followed,
+            }),
+            updates: self.updates,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
