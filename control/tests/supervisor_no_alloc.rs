@@ -1,47 +1,16 @@
 //! `Controller::step` for the `supervisor` performs no heap allocation (its records are preallocated), in exploration
 //! runs and in the ECMS start's first run.
-//! Its own test binary, with a global allocator that counts the allocations of each thread: the test harness's
-//! own threads may allocate meanwhile (they do on a loaded machine), and must not count.
+//! Its own test binary, with the per-thread counting allocator of `support/counting_alloc.rs`.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::allocs;
 
 use hevsim_control::{
     Controller, LearningMode, Observation, Settings, StrategyKind, WarmStart, MPH_TO_MPS,
 };
 use hevsim_powertrain::powertrain::Powertrain;
 use hevsim_powertrain::{Maps, PlantParams};
-
-struct Counting;
-
-thread_local! {
-    static ALLOCS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn count() {
-    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-}
-
-fn allocs() -> usize {
-    ALLOCS.with(Cell::get)
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 #[test]
 fn supervisor_step_does_not_allocate() {

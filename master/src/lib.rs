@@ -16,6 +16,7 @@ pub mod bench;
 pub mod commands;
 pub mod error;
 pub mod paths;
+pub mod progress_bar;
 pub mod reproduce;
 pub mod sweep;
 pub mod system;

@@ -1,9 +1,8 @@
 //! Sweep progress on stderr: an indicatif bar over points on a terminal, otherwise one line per finished point.
 
-use std::io::IsTerminal;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::ProgressBar;
 
 pub struct Progress {
     bar: Option<ProgressBar>,
@@ -15,18 +14,7 @@ pub struct Progress {
 impl Progress {
     /// `done` of `total` points are finished already.
     pub fn new(total: u64, done: u64, quiet: bool) -> Progress {
-        let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
-            let b = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
-            b.set_style(
-                ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:30}] {pos}/{len} points, eta {eta}  {msg}",
-                )
-                .unwrap_or_else(|_| ProgressStyle::default_bar())
-                .progress_chars("=> "),
-            );
-            b.set_position(done);
-            b
-        });
+        let bar = crate::progress_bar::terminal_bar(total, done, "points", quiet);
         Progress {
             bar,
             total,

@@ -1,11 +1,10 @@
 //! Training progress on stderr: an indicatif bar on a terminal, otherwise a plain line every tenth of the way.
 
-use std::io::IsTerminal;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::ProgressBar;
 
 /// Completed iterations over all seeds.
 pub struct Progress {
@@ -20,18 +19,7 @@ pub struct Progress {
 
 impl Progress {
     pub fn new(total: u64, done: u64, quiet: bool) -> Progress {
-        let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
-            let b = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
-            b.set_style(
-                ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:30}] {pos}/{len} iterations, eta {eta}  {msg}",
-                )
-                .unwrap_or_else(|_| ProgressStyle::default_bar())
-                .progress_chars("=> "),
-            );
-            b.set_position(done);
-            b
-        });
+        let bar = crate::progress_bar::terminal_bar(total, done, "iterations", quiet);
         Progress {
             bar,
             total,
