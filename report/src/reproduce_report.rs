@@ -77,6 +77,22 @@ fn balanced_of(runs: &[Economy]) -> String {
     format!("{} {}", pm_valid_balanced(&v), methods.join(" "))
 }
 
+/// ` (`c`: N)` for every configuration whose sets trained for fewer iterations than the run's, else nothing.
+fn fewer_iterations(r: &Results) -> String {
+    let mut fewer: Vec<String> = Vec::new();
+    for t in &r.trained {
+        let item = format!("`{}`: {}", t.config, t.iterations);
+        if t.iterations < r.iterations && !fewer.contains(&item) {
+            fewer.push(item);
+        }
+    }
+    if fewer.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", fewer.join(", "))
+    }
+}
+
 /// The report's Markdown: every table, the targets, the diagnosis, the reading and the list of `figs`.
 pub fn markdown(r: &Results, sets: &RunSet, figs: &[Figure]) -> String {
     let mut md = String::new();
@@ -87,7 +103,7 @@ pub fn markdown(r: &Results, sets: &RunSet, figs: &[Figure]) -> String {
     );
     let _ = writeln!(
         md,
-        "{} learning iterations on UDDS per run, {k} seeds (1..{k}) per warm start, learning configurations: {}. \
+        "{} learning iterations on UDDS per run{}, {k} seeds (1..{k}) per warm start, learning configurations: {}. \
          Every figure is `mean ± standard deviation over seeds`. Plant: torque arbitration `{}` (inside a 1 s step \
          {}), EM no-load loss `{}`, split `{}`. Economy: **balanced** = charge-balanced mpg, the figure controllers \
          are ranked on (`hevsim_optimal::charge_balance`: SAE J1711's regression of fuel against the net battery \
@@ -98,6 +114,7 @@ pub fn markdown(r: &Results, sets: &RunSet, figs: &[Figure]) -> String {
          drain; SOC starts at 0.6. Our component maps are public substitutes for the paper's \
          (data/maps/SOURCES.md), so absolute values differ from the paper's.\n",
         r.iterations,
+        fewer_iterations(r),
         r.configs.join(", "),
         r.plant.arbitration.as_str(),
         match r.plant.arbitration {
@@ -732,6 +749,7 @@ mod tests {
             config: "learning".into(),
             strategy: "qlearning".into(),
             warm_start: warm_start.into(),
+            iterations: 10,
             dir: PathBuf::from("no-such-folder"),
             rows,
             eval,

@@ -167,6 +167,8 @@ pub struct Trained {
     /// The controller's strategy the configuration trains (`qlearning`, `supervisor`): it names the set.
     pub strategy: String,
     pub warm_start: String,
+    /// Iterations each seed trained for (a configuration may train for fewer than the run's `iterations`).
+    pub iterations: u64,
     /// The training's folder: its `qtable_seed<k>.json` files.
     pub dir: PathBuf,
     #[serde(skip)]

@@ -74,6 +74,7 @@ pub fn trained(config: &str, warm_start: &str, curves: &[Vec<(f64, bool)>]) -> T
         config: config.into(),
         strategy: strategy.into(),
         warm_start: warm_start.into(),
+        iterations: n as u64,
         dir: PathBuf::new(),
         rows,
         eval: vec![],

@@ -45,7 +45,14 @@ pub struct Learner<'a> {
     pub strategy: &'static str,
     pub learning_config: Option<&'a str>,
     pub cycle: &'static str,
+    /// At most this many iterations, whatever `--iterations` asks.
+    pub max_iterations: Option<u64>,
 }
+
+/// The supervisor's sets train for at most this many iterations: its exploration ends at iteration 400
+/// (`SupervisorConfig::epsilon_last_iteration`), and 600 greedy iterations after it show the economy settled; the
+/// Q-learning configurations keep the paper's 5000, which they need.
+pub const SUPERVISOR_ITERATIONS: u64 = 1000;
 
 /// `supervisor` (trained on UDDS, as the paper) and `supervisor-mix` (UDDS, HWFET and WLTC in turn) are the
 /// `supervisor` strategy; every other name is a Q-learning configuration trained on UDDS.
@@ -55,16 +62,19 @@ pub fn learner(config: &str) -> Learner<'_> {
             strategy: "supervisor",
             learning_config: None,
             cycle: "udds",
+            max_iterations: Some(SUPERVISOR_ITERATIONS),
         },
         "supervisor-mix" => Learner {
             strategy: "supervisor",
             learning_config: None,
             cycle: MIX,
+            max_iterations: Some(SUPERVISOR_ITERATIONS),
         },
         other => Learner {
             strategy: "qlearning",
             learning_config: Some(other),
             cycle: "udds",
+            max_iterations: None,
         },
     }
 }
@@ -208,7 +218,9 @@ pub fn run(args: &ReproduceArgs) -> Result<Results> {
                     strategy: learner(config).strategy.into(),
                     cycle: learner(config).cycle.into(),
                     warm_start: ws.into(),
-                    iterations,
+                    iterations: learner(config)
+                        .max_iterations
+                        .map_or(iterations, |m| iterations.min(m)),
                     seeds: seeds.clone(),
                     jobs,
                     out: out.join("train").join(config).join(ws),
@@ -316,6 +328,7 @@ pub fn run(args: &ReproduceArgs) -> Result<Results> {
             config: args.configs[*ci].clone(),
             strategy: cfg.strategy.clone(),
             warm_start: cfg.warm_start.clone(),
+            iterations: cfg.iterations,
             dir: cfg.out.clone(),
             rows: rows.iter().map(curve::Row::report_row).collect(),
             eval: ev
