@@ -159,12 +159,13 @@ pub fn markdown(r: &Results, sets: &RunSet, figs: &[Figure]) -> String {
     let _ = writeln!(md, "## Fuel economy during learning (paper Table 3)\n");
     let _ = writeln!(
         md,
-        "Iteration 1 is the greedy run after the first iteration; the end is iteration {}. *Iterations to converge*: \
+        "Iteration 1 is the greedy run after the first iteration; the end is iteration {}{}. *Iterations to converge*: \
          the first iteration from which the greedy policy's corrected mpg, smoothed by a trailing mean over {} \
          iterations, stays at or above 99 % of the cold start's smoothed final value of the same configuration \
          (the paper's measure, computed the same way for every start), and, in brackets, of the run's own smoothed \
          final value. `not reached` if it never stays there.\n",
         r.iterations,
+        fewer_iterations(r),
         learning_stats::smoothing_window(r.iterations as usize)
     );
     for config in &r.configs {
