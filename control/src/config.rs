@@ -46,15 +46,8 @@
 //!     and, at each step, every action the model reports feasible (and meeting the demand, if any does) moves
 //!     Q(s,a) towards `r_model / (1 - gamma)` as a running mean over the visit counts (no TD update from that run).
 //!
-//!   Measured (UDDS, no FMI: `Controller` and `Plant` called directly; after every iteration the greedy policy of
-//!   the table is run once and its SOC-corrected economy taken at eta_eq = 0.30; "final" = mean of the last 10;
-//!   5 seeds x 1000 iterations): final 54.8 mpg cold, 54.4 heuristic, 55.5 ecms (seed spread about +-1.5); mean
-//!   over the first 100 iterations 50.3 (cold) < 52.4 (heuristic) < 54.7 (ecms); within 1 % of the final value
-//!   after about 220 iterations from cold, after 1 with either warm start. The research run that designed it
-//!   (scratch code, same protocol) found 57.5 / 57.6 / 58.3, 52.8 < 55.0 < 57.7, and 220 vs about 2 iterations.
-//!   Tables learned on UDDS generalise poorly: 40-43 mpg on HWFET. For comparison, on the same bench the `paper`
-//!   configuration freezes after its first accepted update at 56.9 (cold and heuristic, draining the battery to
-//!   SOC 0.37-0.40) and 44.0 (ecms), and the ECMS baseline gives 56.1 (UDDS) and 50.7 (HWFET).
+//!   How each preset performs on the shipped vehicle is measured, not stated here: `hevsim reproduce` (README,
+//!   *Reproducing the paper*).
 //!
 //! Every field stays overridable; the new fields default to the paper's behaviour, so files written before they
 //! existed load as `paper` tables.
