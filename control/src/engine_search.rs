@@ -1,8 +1,8 @@
-//! ECMS within a real-time budget: the equivalent fuel rate minimised by a golden-section search over the EM command
+//! ECMS at a fraction of the grid's cost: the equivalent fuel rate minimised by a golden-section search over the EM command
 //! of the engine-on range, plus the points a search cannot find, instead of a scan of a 1 N.m grid.
 //!
 //! The 1 N.m grid of [`crate::ecms`] evaluates 352 operating points per step: far too many for a supervisor whose
-//! step must stay below a microsecond. With the engine running, the equivalent fuel rate of the shipped powertrain
+//! step is meant to stay near a microsecond. With the engine running, the equivalent fuel rate of the shipped powertrain
 //! is unimodal in the EM command (the engine's fuel rate grows about linearly with its torque at a given speed, the
 //! battery's equivalent fuel is convex in its power), so a golden-section search, finished by one parabolic step,
 //! finds the minimum of that range to a fraction of a N.m in [`DEFAULT_ITERATIONS`] + 3 evaluations. The range is
@@ -22,8 +22,8 @@ use crate::error::ControlError;
 use crate::reward::RewardParams;
 
 /// Golden-section iterations after the two initial points, followed by one parabolic step: at most 2 + 8 + 1
-/// evaluations of the engine-on range and 3 candidates of their own per step, within the real-time budget of a
-/// step. More iterations buy hundredths of a percent of economy for a longer step (README, "The `supervisor`
+/// evaluations of the engine-on range and 3 candidates of their own per step. Each evaluation costs the step about
+/// as much as one operating point of the grid; more iterations buy hundredths of a percent of economy for a longer step (README, "The `supervisor`
 /// strategy").
 pub const DEFAULT_ITERATIONS: usize = 8;
 

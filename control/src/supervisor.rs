@@ -1,7 +1,7 @@
 //! The `supervisor` strategy: adaptive ECMS decides the split, and a learned table decides how much EM torque to
 //! command above ECMS's electric choice, from the rewards the plant actually pays.
 //!
-//! The base is adaptive ECMS through the real-time search of [`crate::engine_search`]; where the plant holds the
+//! The base is adaptive ECMS through the search of [`crate::engine_search`]; where the plant holds the
 //! engine over the step (`arbitration = hold`) it is evaluated at predictive adaptive ECMS's predicted demand and
 //! keeps the engine torque chosen there ([`crate::pecms`]), where it holds the EM command (`follow`) at the observed
 //! demand, since the prediction loses there.
