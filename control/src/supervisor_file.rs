@@ -231,14 +231,15 @@ pub fn load(path: &Path) -> Result<SupervisorState, ControlError> {
 }
 
 /// [`load`], or `None` when the file does not exist; a file learned with other settings than the caller's
-/// (configuration, law, predictor, start, seed) is an error naming the first field that differs, with both values.
+/// (configuration, law, predictor and, with `training = Some((start, seed))`, the start and the seed) is an error
+/// naming the first field that differs, with both values. Without training (learning off) the start and the seed
+/// are the file's history, not how it acts, so they need not match (as for Q-table files).
 pub fn load_compatible(
     path: &Path,
     config: &SupervisorConfig,
     law: &AecmsParams,
     predictor: &PecmsParams,
-    warm_start: WarmStart,
-    seed: u64,
+    training: Option<(WarmStart, u64)>,
 ) -> Result<Option<SupervisorState>, ControlError> {
     if !path.exists() {
         return Ok(None);
@@ -273,15 +274,17 @@ pub fn load_compatible(
             serde_json::to_string(predictor).unwrap_or_default(),
         ));
     }
-    if st.warm_start != warm_start {
-        return Err(differs(
-            "warm_start",
-            st.warm_start.to_string(),
-            warm_start.to_string(),
-        ));
-    }
-    if st.seed != seed {
-        return Err(differs("seed", st.seed.to_string(), seed.to_string()));
+    if let Some((warm_start, seed)) = training {
+        if st.warm_start != warm_start {
+            return Err(differs(
+                "warm_start",
+                st.warm_start.to_string(),
+                warm_start.to_string(),
+            ));
+        }
+        if st.seed != seed {
+            return Err(differs("seed", st.seed.to_string(), seed.to_string()));
+        }
     }
     Ok(Some(st))
 }
@@ -327,17 +330,22 @@ mod tests {
         save(&p, &st, true).unwrap();
         let back = load(&p).unwrap();
         assert_eq!(back, st);
-        let c = load_compatible(&p, &st.config, &st.law, &st.predictor, WarmStart::Ecms, 7)
-            .unwrap()
-            .unwrap();
+        let c = load_compatible(
+            &p,
+            &st.config,
+            &st.law,
+            &st.predictor,
+            Some((WarmStart::Ecms, 7)),
+        )
+        .unwrap()
+        .unwrap();
         assert_eq!(c, st);
         assert!(load_compatible(
             &d.join("none.json"),
             &st.config,
             &st.law,
             &st.predictor,
-            WarmStart::Ecms,
-            7
+            Some((WarmStart::Ecms, 7))
         )
         .unwrap()
         .is_none());
@@ -390,17 +398,34 @@ mod tests {
         let p = d.join("s.json");
         let st = learned();
         save(&p, &st, false).unwrap();
-        let e = load_compatible(&p, &st.config, &st.law, &st.predictor, WarmStart::Cold, 7)
-            .unwrap_err()
-            .to_string();
+        let e = load_compatible(
+            &p,
+            &st.config,
+            &st.law,
+            &st.predictor,
+            Some((WarmStart::Cold, 7)),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("warm_start = ecms") && e.contains("cold"), "{e}");
-        let e = load_compatible(&p, &st.config, &st.law, &st.predictor, WarmStart::Ecms, 8)
-            .unwrap_err()
-            .to_string();
+        let e = load_compatible(
+            &p,
+            &st.config,
+            &st.law,
+            &st.predictor,
+            Some((WarmStart::Ecms, 8)),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("seed = 7") && e.contains('8'), "{e}");
+        // learning off: another start and seed are the file's history and load
+        let off = load_compatible(&p, &st.config, &st.law, &st.predictor, None)
+            .unwrap()
+            .unwrap();
+        assert_eq!(off, st);
         let mut c = st.config.clone();
         c.margins_nm.push(320.0);
-        let e = load_compatible(&p, &c, &st.law, &st.predictor, WarmStart::Ecms, 7)
+        let e = load_compatible(&p, &c, &st.law, &st.predictor, Some((WarmStart::Ecms, 7)))
             .unwrap_err()
             .to_string();
         assert!(e.contains("config") && e.contains("320"), "{e}");

@@ -338,8 +338,7 @@ fn a_learned_table_acts_the_same_after_its_file() {
         &config,
         &AecmsParams::default(),
         &PecmsParams::default(),
-        WarmStart::Ecms,
-        9,
+        Some((WarmStart::Ecms, 9)),
     )
     .unwrap()
     .unwrap();

@@ -242,3 +242,29 @@ fn training_stops_on_a_failing_plant_without_saving_a_partial_episode() {
     let (_, rows) = read_csv(&out.join("learning_curve.csv"));
     assert!(rows.is_empty());
 }
+
+#[test]
+fn strategies_come_from_the_controller_registry() {
+    let dir = tempfile::tempdir().unwrap();
+    // a file given to a strategy that does not learn names the ones that do
+    let q = dir.path().join("q.json");
+    std::fs::write(&q, "{}").unwrap();
+    let e = simulate_err(dir.path(), &["--strategy", "ecms", "--qtable", s(&q)]);
+    assert!(
+        e.contains("--qtable is for a strategy that learns (qlearning, supervisor), not ecms"),
+        "{e}"
+    );
+    // an unknown strategy lists every registered one
+    let e = simulate_err(dir.path(), &["--strategy", "dqn"]);
+    for name in ["qlearning", "ecms", "aecms", "pecms", "supervisor"] {
+        assert!(e.contains(name), "{name}: {e}");
+    }
+    let e = hevsim_err(&[
+        "train",
+        "--strategy",
+        "ecms",
+        "--out",
+        s(&dir.path().join("t")),
+    ]);
+    assert!(e.contains("qlearning, supervisor"), "{e}");
+}

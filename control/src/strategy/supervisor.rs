@@ -103,8 +103,7 @@ impl Strategy for SupervisorStrategy {
                 &st.config,
                 &st.law,
                 &st.predictor,
-                st.warm_start,
-                st.seed,
+                train.then_some((st.warm_start, st.seed)),
             )? {
                 Some(loaded) => loaded,
                 None => SupervisorState::new(

@@ -97,6 +97,17 @@ impl SystemArgs {
     }
 }
 
+/// The `--strategy` values: every strategy of the controller's registry (`learning_only`: those that learn), so the
+/// command line never lists a strategy the controller does not have, nor misses one it has.
+pub fn strategy_names(learning_only: bool) -> clap::builder::PossibleValuesParser {
+    clap::builder::PossibleValuesParser::new(
+        hevsim_control::REGISTRY
+            .iter()
+            .filter(|e| !learning_only || e.learns())
+            .map(|e| e.name),
+    )
+}
+
 fn is_ssd(p: &Path) -> bool {
     p.extension().is_some_and(|e| e.eq_ignore_ascii_case("ssd"))
 }

@@ -14,8 +14,8 @@ pub struct SimulateArgs {
     /// Drive cycle: udds, hwfet, wltc (= wltc_class3b), or a time_s,speed_mps CSV file
     #[arg(long, default_value = "udds")]
     pub cycle: String,
-    /// Supervisory strategy: Q-learning, ECMS, adaptive ECMS or predictive adaptive ECMS
-    #[arg(long, default_value = "qlearning", value_parser = ["qlearning", "ecms", "aecms", "pecms"])]
+    /// Supervisory strategy: qlearning, ecms, aecms, pecms or supervisor
+    #[arg(long, default_value = "qlearning", value_parser = super::strategy_names(false))]
     pub strategy: String,
     /// Q table to drive greedily (qlearning); without it, the warm start's initial table
     #[arg(long, value_name = "FILE.json")]
@@ -36,9 +36,15 @@ pub struct SimulateArgs {
 
 pub fn run(args: &SimulateArgs) -> Result<Summary> {
     if let Some(q) = &args.qtable {
-        if args.strategy != "qlearning" {
+        let learners: Vec<&str> = hevsim_control::REGISTRY
+            .iter()
+            .filter(|e| e.learns())
+            .map(|e| e.name)
+            .collect();
+        if !learners.contains(&args.strategy.as_str()) {
             bail!(
-                "--qtable is for --strategy qlearning, not {}",
+                "--qtable is for a strategy that learns ({}), not {}",
+                learners.join(", "),
                 args.strategy
             );
         }

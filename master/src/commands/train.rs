@@ -18,7 +18,7 @@ pub struct TrainArgs {
     pub cycle: String,
     /// The learning strategy: qlearning (tabular Q-learning, --learning-config) or supervisor (adaptive ECMS with
     /// a learned EM margin)
-    #[arg(long, default_value = "qlearning", value_parser = ["qlearning", "supervisor"])]
+    #[arg(long, default_value = "qlearning", value_parser = super::strategy_names(true))]
     pub strategy: String,
     /// Q-table initialisation and first iteration
     #[arg(long, default_value = "cold", value_parser = ["cold", "ecms", "heuristic"])]
