@@ -585,41 +585,6 @@ unsafe fn get_values<M: Model, T>(
     })
 }
 
-#[inline]
-fn check_real(var: &Var, v: f64) -> Result<(), String> {
-    if v.is_finite() && var.min.is_none_or(|lo| v >= lo) && var.max.is_none_or(|hi| v <= hi) {
-        return Ok(());
-    }
-    real_refused(var, v)
-}
-
-#[cold]
-fn real_refused(var: &Var, v: f64) -> Result<(), String> {
-    if !v.is_finite() {
-        return Err(format!("value {v} is not finite"));
-    }
-    if var.min.is_some_and(|lo| v < lo) || var.max.is_some_and(|hi| v > hi) {
-        return Err(format!(
-            "value {v} is outside [{}, {}]",
-            var.min.unwrap_or(f64::NEG_INFINITY),
-            var.max.unwrap_or(f64::INFINITY)
-        ));
-    }
-    Ok(())
-}
-
-fn check_integer(var: &Var, v: i32) -> Result<(), String> {
-    let x = v as f64;
-    if var.min.is_some_and(|lo| x < lo) || var.max.is_some_and(|hi| x > hi) {
-        return Err(format!(
-            "value {v} is outside [{}, {}]",
-            var.min.unwrap_or(f64::NEG_INFINITY),
-            var.max.unwrap_or(f64::INFINITY)
-        ));
-    }
-    Ok(())
-}
-
 /// # Safety
 /// FMI 2.0 `fmi2GetReal`.
 pub unsafe fn get_real<M: Model>(
@@ -690,7 +655,7 @@ pub unsafe fn set_real<M: Model>(
         vr,
         n,
         v,
-        check_real,
+        Var::check_real,
         |m, r, x| m.check_real(r, x),
         |m, r, x| m.set_real(r, x),
     )
@@ -710,7 +675,7 @@ pub unsafe fn set_integer<M: Model>(
         vr,
         n,
         v,
-        check_integer,
+        |var, x| var.check_integer(i64::from(x)),
         |m, r, x| m.check_integer(r, x),
         |m, r, x| m.set_integer(r, x),
     )

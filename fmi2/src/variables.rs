@@ -88,6 +88,45 @@ pub struct Var {
 }
 
 impl Var {
+    /// Whether `v` is a value this Real variable accepts: finite and within its declared `min`/`max`. The error is
+    /// the message an importer sees (`value 0 is outside [1, 1000000]`), without the variable's name.
+    #[inline]
+    pub fn check_real(&self, v: f64) -> Result<(), String> {
+        if v.is_finite() && self.min.is_none_or(|lo| v >= lo) && self.max.is_none_or(|hi| v <= hi) {
+            return Ok(());
+        }
+        self.real_refused(v)
+    }
+
+    #[cold]
+    fn real_refused(&self, v: f64) -> Result<(), String> {
+        if !v.is_finite() {
+            return Err(format!("value {v} is not finite"));
+        }
+        Err(format!("value {v} is outside {}", self.range_text()))
+    }
+
+    /// Whether `v` is within this Integer variable's declared `min`/`max`; the error as [`Var::check_real`]'s.
+    pub fn check_integer(&self, v: i64) -> Result<(), String> {
+        let x = v as f64;
+        if self.min.is_some_and(|lo| x < lo)
+            || self.max.is_some_and(|hi| x > hi)
+            || i32::try_from(v).is_err()
+        {
+            return Err(format!("value {v} is outside {}", self.range_text()));
+        }
+        Ok(())
+    }
+
+    /// `[min, max]`, infinite where not declared.
+    fn range_text(&self) -> String {
+        format!(
+            "[{}, {}]",
+            self.min.unwrap_or(f64::NEG_INFINITY),
+            self.max.unwrap_or(f64::INFINITY)
+        )
+    }
+
     const fn new(name: &'static str, ty: VarType, variability: Variability) -> Var {
         Var {
             name,

@@ -38,18 +38,6 @@ fn parameters() -> impl Iterator<Item = &'static Var> {
         .filter(|v| v.causality == Causality::Parameter)
 }
 
-fn range_text(var: &Var) -> String {
-    format!(
-        "[{}, {}]",
-        var.min.unwrap_or(f64::NEG_INFINITY),
-        var.max.unwrap_or(f64::INFINITY)
-    )
-}
-
-fn outside(var: &Var, x: f64) -> bool {
-    var.min.is_some_and(|lo| x < lo) || var.max.is_some_and(|hi| x > hi)
-}
-
 /// Writes one parameter into `p`. Errors name the parameter and the value.
 pub fn set(p: &mut PlantParams, name: &str, value: &ParamValue) -> Result<(), String> {
     let Some(var) = parameters().find(|v| v.name == name) else {
@@ -65,20 +53,13 @@ pub fn set(p: &mut PlantParams, name: &str, value: &ParamValue) -> Result<(), St
                 ParamValue::Integer(i) => i as f64,
                 ParamValue::Text(_) => unreachable!(),
             };
-            if !x.is_finite() {
-                return Err(format!("{name}: value {x} is not finite"));
-            }
-            if outside(var, x) {
-                return Err(format!("{name}: value {x} is outside {}", range_text(var)));
-            }
+            var.check_real(x).map_err(|e| format!("{name}: {e}"))?;
             table::set_real_param(p, var.vr, x)
                 .ok_or_else(|| format!("internal: parameter {name} has no binding"))
         }
         (VarType::Integer, ParamValue::Integer(i)) => {
             let i = *i;
-            if outside(var, i as f64) || i32::try_from(i).is_err() {
-                return Err(format!("{name}: value {i} is outside {}", range_text(var)));
-            }
+            var.check_integer(i).map_err(|e| format!("{name}: {e}"))?;
             pt::set_integer(p, var.vr, i as i32)
                 .ok_or_else(|| format!("internal: parameter {name} has no binding"))
         }
