@@ -97,15 +97,23 @@ impl SystemArgs {
     }
 }
 
+/// The names of the controller's strategies that learn (train and have a learned file), from its registry.
+pub fn learning_strategies() -> Vec<&'static str> {
+    hevsim_control::REGISTRY
+        .iter()
+        .filter(|e| e.learns())
+        .map(|e| e.name)
+        .collect()
+}
+
 /// The `--strategy` values: every strategy of the controller's registry (`learning_only`: those that learn), so the
 /// command line never lists a strategy the controller does not have, nor misses one it has.
 pub fn strategy_names(learning_only: bool) -> clap::builder::PossibleValuesParser {
-    clap::builder::PossibleValuesParser::new(
-        hevsim_control::REGISTRY
-            .iter()
-            .filter(|e| !learning_only || e.learns())
-            .map(|e| e.name),
-    )
+    if learning_only {
+        clap::builder::PossibleValuesParser::new(learning_strategies())
+    } else {
+        clap::builder::PossibleValuesParser::new(hevsim_control::REGISTRY.iter().map(|e| e.name))
+    }
 }
 
 fn is_ssd(p: &Path) -> bool {

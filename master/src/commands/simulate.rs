@@ -36,11 +36,7 @@ pub struct SimulateArgs {
 
 pub fn run(args: &SimulateArgs) -> Result<Summary> {
     if let Some(q) = &args.qtable {
-        let learners: Vec<&str> = hevsim_control::REGISTRY
-            .iter()
-            .filter(|e| e.learns())
-            .map(|e| e.name)
-            .collect();
+        let learners = super::learning_strategies();
         if !learners.contains(&args.strategy.as_str()) {
             bail!(
                 "--qtable is for a strategy that learns ({}), not {}",

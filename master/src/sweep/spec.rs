@@ -110,9 +110,7 @@ struct BaseFile {
 
 /// Whether the strategy called `name` trains (else a point only evaluates it).
 fn learns(name: &str) -> bool {
-    hevsim_control::REGISTRY
-        .iter()
-        .any(|e| e.name == name && e.learns())
+    crate::commands::learning_strategies().contains(&name)
 }
 
 fn default_strategy() -> String {
