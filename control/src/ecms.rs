@@ -79,8 +79,9 @@ pub trait PowertrainModel {
         1
     }
 
-    /// Gear the shift schedule selects at `speed_mps` from `current_gear` (with its hysteresis).
-    fn select_gear(&self, speed_mps: f64, current_gear: u8) -> u8;
+    /// Gear the plant's shift logic selects at `speed_mps` from `current_gear` (with its hysteresis) when the
+    /// driver asks `torque_demand_nm` at the transmission input (the controller's `torque_demand` input).
+    fn select_gear(&self, speed_mps: f64, current_gear: u8, torque_demand_nm: f64) -> u8;
 
     /// Operating point when the driver asks `torque_demand_nm` (at the engine shaft) and the supervisor commands
     /// `em_torque_nm` (at the EM shaft), at `speed_mps` in `gear` with state of charge `soc`.
@@ -138,8 +139,8 @@ impl<T: PowertrainModel + ?Sized> PowertrainModel for Box<T> {
     fn initial_gear(&self) -> u8 {
         (**self).initial_gear()
     }
-    fn select_gear(&self, speed_mps: f64, current_gear: u8) -> u8 {
-        (**self).select_gear(speed_mps, current_gear)
+    fn select_gear(&self, speed_mps: f64, current_gear: u8, torque_demand_nm: f64) -> u8 {
+        (**self).select_gear(speed_mps, current_gear, torque_demand_nm)
     }
     fn evaluate(
         &self,
@@ -257,7 +258,7 @@ impl Ecms {
         torque_demand_nm: f64,
         soc: f64,
     ) -> usize {
-        self.gear = model.select_gear(speed_mps, self.gear);
+        self.gear = model.select_gear(speed_mps, self.gear, torque_demand_nm);
         self.best_on_grid(model, speed_mps, torque_demand_nm, soc)
             .map_or(self.fallback, |b| b.0)
     }
@@ -356,7 +357,7 @@ impl Ecms {
         torque_demand_nm: f64,
         soc: f64,
     ) -> f64 {
-        self.gear = model.select_gear(speed_mps, self.gear);
+        self.gear = model.select_gear(speed_mps, self.gear, torque_demand_nm);
         let grid = self.best_on_grid(model, speed_mps, torque_demand_nm, soc);
         let grid_torque = |g: Option<(usize, Score)>| {
             self.torques
@@ -417,7 +418,7 @@ pub(crate) mod toy {
     pub(crate) struct Linear;
 
     impl PowertrainModel for Linear {
-        fn select_gear(&self, _: f64, g: u8) -> u8 {
+        fn select_gear(&self, _: f64, g: u8, _: f64) -> u8 {
             g
         }
         fn evaluate(&self, _v: f64, _g: u8, demand: f64, em: f64, _soc: f64) -> Candidate {
@@ -447,7 +448,7 @@ mod tests {
     }
 
     impl PowertrainModel for Toy {
-        fn select_gear(&self, speed_mps: f64, _current: u8) -> u8 {
+        fn select_gear(&self, speed_mps: f64, _current: u8, _: f64) -> u8 {
             if speed_mps < 5.0 {
                 1
             } else {
@@ -559,8 +560,8 @@ mod tests {
         // than asked), neither falls short, so the cheaper 0 N.m wins, not the one that pushes hardest.
         struct Strict(Toy);
         impl PowertrainModel for Strict {
-            fn select_gear(&self, v: f64, g: u8) -> u8 {
-                self.0.select_gear(v, g)
+            fn select_gear(&self, v: f64, g: u8, d: f64) -> u8 {
+                self.0.select_gear(v, g, d)
             }
             fn evaluate(&self, v: f64, g: u8, d: f64, em: f64, soc: f64) -> Candidate {
                 let mut c = self.0.evaluate(v, g, d, em, soc);
@@ -585,7 +586,7 @@ mod tests {
     fn ties_go_to_lowest_abs_torque_then_negative() {
         struct Flat;
         impl PowertrainModel for Flat {
-            fn select_gear(&self, _: f64, g: u8) -> u8 {
+            fn select_gear(&self, _: f64, g: u8, _: f64) -> u8 {
                 g
             }
             fn evaluate(&self, _: f64, _: u8, _: f64, _: f64, _: f64) -> Candidate {
@@ -619,8 +620,8 @@ mod tests {
         // 3/0.95 * 6040/42.6e6 = 4.4774e-4 kg/s against T = 60: 5.04e-4 + 4.4477e-4 = 9.4877e-4 -> 60.4.
         struct Ev(Toy);
         impl PowertrainModel for Ev {
-            fn select_gear(&self, v: f64, g: u8) -> u8 {
-                self.0.select_gear(v, g)
+            fn select_gear(&self, v: f64, g: u8, d: f64) -> u8 {
+                self.0.select_gear(v, g, d)
             }
             fn evaluate(&self, v: f64, g: u8, d: f64, em: f64, soc: f64) -> Candidate {
                 let mut c = self.0.evaluate(v, g, d, em, soc);

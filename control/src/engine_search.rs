@@ -193,7 +193,7 @@ impl EngineTorqueSearch {
         soc: f64,
         params: &RewardParams,
     ) -> Choice {
-        self.gear = model.select_gear(speed_mps, self.gear);
+        self.gear = model.select_gear(speed_mps, self.gear, torque_demand_nm);
         let (v, d) = (speed_mps, torque_demand_nm);
         // At rest with no demand there is nothing to decide: with the EM at standstill no command charges (its power
         // is its losses), so any engine torque is fuel for nothing and EM 0, which costs nothing, is the minimum.
@@ -315,7 +315,7 @@ mod tests {
     struct Convex;
 
     impl PowertrainModel for Convex {
-        fn select_gear(&self, _: f64, g: u8) -> u8 {
+        fn select_gear(&self, _: f64, g: u8, _: f64) -> u8 {
             g
         }
         fn evaluate(&self, _v: f64, _g: u8, demand: f64, em: f64, _soc: f64) -> Candidate {

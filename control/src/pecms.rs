@@ -238,7 +238,7 @@ impl PredictiveEcms {
             return t;
         }
         let g_pred = self.aecms.gear();
-        let g_now = model.select_gear(speed_mps, g_pred);
+        let g_now = model.select_gear(speed_mps, g_pred, torque_demand_nm);
         match model.engine_torque_left(g_pred, p.torque_demand_nm, t) {
             Some(engine) if engine > 0.0 => model
                 .em_torque_leaving(g_now, torque_demand_nm, engine)

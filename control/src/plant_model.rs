@@ -16,8 +16,8 @@ fn feasible(op: &OperatingPoint) -> bool {
 }
 
 impl PowertrainModel for Powertrain {
-    fn select_gear(&self, speed_mps: f64, current_gear: u8) -> u8 {
-        Powertrain::select_gear(self, speed_mps, current_gear)
+    fn select_gear(&self, speed_mps: f64, current_gear: u8, torque_demand_nm: f64) -> u8 {
+        Powertrain::select_gear(self, speed_mps, current_gear, torque_demand_nm)
     }
 
     /// Feasibility is `feasible`; the wheel forces are the operating point's (powertrain force and the force the
@@ -93,16 +93,16 @@ mod tests {
         Powertrain::new(PlantParams::default(), Maps::embedded_arc())
     }
 
-    /// The gear the shift schedule settles in at `v`.
-    fn gear_at(pt: &Powertrain, v: f64) -> u8 {
-        (0..8).fold(1, |g, _| PowertrainModel::select_gear(pt, v, g))
+    /// The gear the shift logic settles in at `v` and `demand`, from 1st (as ECMS's estimate after repeated steps).
+    fn gear_at(pt: &Powertrain, v: f64, demand: f64) -> u8 {
+        (0..8).fold(1, |g, _| PowertrainModel::select_gear(pt, v, g, demand))
     }
 
     /// Checks the chosen torque `t` against every grid torque (and the electric one) at one point: if a feasible
     /// candidate meets the demand, `t` meets it; else no feasible candidate delivers more wheel force (up to the
     /// demand) than `t`. Returns whether the demand could be met.
     fn check_choice(pt: &Powertrain, v: f64, demand: f64, soc: f64, t: f64, who: &str) -> bool {
-        let g = gear_at(pt, v);
+        let g = gear_at(pt, v, demand);
         let chosen = PowertrainModel::evaluate(pt, v, g, demand, t, soc);
         assert!(
             chosen.feasible,
@@ -143,15 +143,23 @@ mod tests {
         // window caps the EM near 124 N.m: no candidate meets the demand either. Ranked by cost, both chose the
         // generator (-100 N.m), which has the engine's same full-load fuel rate and a charging credit. (The plant's
         // demand priority now raises any such command to the most assist the EM allows, so what is checked is the
-        // torque the plant applies for ECMS's choice.)
-        let pt = powertrain();
+        // torque the plant applies for ECMS's choice.) The speed-only schedule keeps 2nd at 15 m/s whatever the demand
+        // (kick-down from 1st would hold 1st, where 400 N.m asks 14.4 kN).
+        let speed_only = Powertrain::new(
+            PlantParams {
+                shift_logic: hevsim_powertrain::ShiftLogic::Speed,
+                ..PlantParams::default()
+            },
+            Maps::embedded_arc(),
+        );
         for (v, soc) in [(15.0, 0.6), (36.0, 0.31)] {
+            let pt = &speed_only;
             let mut e = Ecms::new(fine_grid(-100.0, 250.0, 1.0), RewardParams::default());
             e.set_electric_candidate(true);
-            e.reset(&pt);
-            let t = (0..8).fold(0.0, |_, _| e.choose_torque(&pt, v, 400.0, soc));
+            e.reset(pt);
+            let t = (0..8).fold(0.0, |_, _| e.choose_torque(pt, v, 400.0, soc));
             let applied = pt
-                .operating_point(v, gear_at(&pt, v), 400.0, t, soc)
+                .operating_point(v, gear_at(pt, v, 400.0), 400.0, t, soc)
                 .em_torque;
             assert!(
                 applied > 100.0,
@@ -160,12 +168,13 @@ mod tests {
             // At 15 m/s the arbitration's EM torque goes beyond the grid's 250 N.m and meets the demand; at 36 m/s
             // and SOC 0.31 the battery's window cannot.
             assert_eq!(
-                check_choice(&pt, v, 400.0, soc, t, "ECMS"),
+                check_choice(pt, v, 400.0, soc, t, "ECMS"),
                 v < 20.0,
                 "at {v} m/s, SOC {soc}"
             );
         }
         // Over speeds and states of charge, ECMS and adaptive ECMS at full and at partial demand.
+        let pt = powertrain();
         let mut unmet = 0;
         for v in [2.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 36.0, 42.0] {
             for soc in [0.3, 0.305, 0.31, 0.35, 0.5, 0.6, 0.85, 0.9] {

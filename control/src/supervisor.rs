@@ -551,7 +551,7 @@ impl Supervisor {
             .search
             .choose(model, p.speed_mps, p.torque_demand_nm, soc, &priced);
         let g_pred = self.search.gear();
-        let g_now = model.select_gear(v, g_pred);
+        let g_now = model.select_gear(v, g_pred, d);
         match model.engine_torque_left(g_pred, p.torque_demand_nm, c.torque_nm) {
             Some(engine) if engine > 0.0 => Choice {
                 torque_nm: model

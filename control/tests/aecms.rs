@@ -19,7 +19,6 @@ fn run(pt: &Powertrain, cycle: &DriveCycle, steps: usize, soc0: f64, ctrl: &mut 
         let (v0, v1) = (cycle.speed_mps[k], cycle.speed_mps[k + 1]);
         let dt = cycle.time_s[k + 1] - cycle.time_s[k];
         let v = 0.5 * (v0 + v1);
-        gear = pt.select_gear(v, gear);
         let force = if v > 0.0 {
             veh.mass * (v1 - v0) / dt
                 + veh.aero_coeff * (v0 * v0 + v0 * v1 + v1 * v1) / 3.0
@@ -28,6 +27,11 @@ fn run(pt: &Powertrain, cycle: &DriveCycle, steps: usize, soc0: f64, ctrl: &mut 
         } else {
             0.0
         };
+        gear = pt.select_gear(
+            v,
+            gear,
+            pt.gearbox.torque_for_wheel_force(force.max(0.0), gear),
+        );
         let (demand, brake) = if force >= 0.0 {
             (pt.gearbox.torque_for_wheel_force(force, gear), 0.0)
         } else {

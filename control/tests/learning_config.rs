@@ -480,7 +480,7 @@ fn heuristic_warm_start_of_the_learning_preset() {
 struct MockModel;
 
 impl PowertrainModel for MockModel {
-    fn select_gear(&self, speed_mps: f64, _current: u8) -> u8 {
+    fn select_gear(&self, speed_mps: f64, _current: u8, _torque_demand_nm: f64) -> u8 {
         if speed_mps < 8.0 {
             1
         } else {

@@ -217,7 +217,7 @@ fn under_hold_the_command_keeps_the_engine_torque_chosen_at_the_prediction() {
         }
         let gear = h.gear();
         let at_prediction = hold.engine_need(gear, p.torque_demand_nm, tf);
-        let now = hold.select_gear(o.vehicle_speed, gear);
+        let now = hold.select_gear(o.vehicle_speed, gear, o.torque_demand);
         let applied = hold.engine_need(now, o.torque_demand, th);
         if at_prediction > 0.0 {
             assert!(

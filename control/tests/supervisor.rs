@@ -244,7 +244,7 @@ fn a_cold_table_acts_as_its_base_and_the_heuristic_start_greedily_on_its_cells()
     let mut boosted = 0;
     let mut gear = PowertrainModel::initial_gear(&model);
     for (k, &(v, d, _)) in h.observed.iter().enumerate() {
-        gear = PowertrainModel::select_gear(&model, v, gear);
+        gear = PowertrainModel::select_gear(&model, v, gear, d);
         let electric =
             d > 0.0 && PowertrainModel::electric_torque(&model, v, gear, d) == Some(base[k]);
         let ((_, vh), (dl, _)) = config.state_bounds(config.state_of(v, d));

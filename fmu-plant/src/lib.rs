@@ -185,13 +185,14 @@ impl Model for PlantFmu {
     fn exit_initialization(&mut self, _start_time: f64, log: &Logger) -> Result<(), String> {
         self.rebuild()?;
         log.event(&format!(
-            "plant ready: mass {} kg, soc_init {}, substep {} s, split {}, arbitration {}, em_no_load_loss {}",
+            "plant ready: mass {} kg, soc_init {}, substep {} s, split {}, arbitration {}, em_no_load_loss {}, shift_logic {}",
             self.params.mass,
             self.params.soc_init,
             self.params.substep,
             self.params.split.as_str(),
             self.params.arbitration.as_str(),
-            self.params.em_no_load_loss.as_str()
+            self.params.em_no_load_loss.as_str(),
+            self.params.shift_logic.as_str()
         ));
         Ok(())
     }

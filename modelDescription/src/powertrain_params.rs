@@ -2,7 +2,7 @@
 //! (whose ECMS needs a model of the same powertrain). The binding to [`PlantParams`] fields is here too, once.
 
 use hevsim_fmi2::{variables, Var};
-use hevsim_powertrain::params::{Arbitration, EmNoLoadLoss, PlantParams, SplitMode};
+use hevsim_powertrain::params::{Arbitration, EmNoLoadLoss, PlantParams, ShiftLogic, SplitMode};
 
 /// The start values of the parameters: the default vehicle's, read from its one definition.
 const DEFAULT: PlantParams = PlantParams::DEFAULT;
@@ -50,6 +50,8 @@ variables! {
             .desc("Inside a communication step: hold (the command at the step start fixes the engine, the EM follows the driver) or follow (the engine follows the driver, the EM command is held)"),
         EM_NO_LOAD_LOSS = 122 => Var::string("em_no_load_loss").parameter().start_string("map")
             .desc("EM losses at zero torque: map (the loss map's speed-dependent no-load loss) or none (zero, eq. 14 literally)"),
+        SHIFT_LOGIC = 123 => Var::string("shift_logic").parameter().start_string(DEFAULT.shift_logic.as_str())
+            .desc("Shift logic: kickdown (the speed schedule plus a downshift when the driver asks more than the engine's full load in the gear) or speed (the speed schedule only)"),
     }
 }
 
@@ -143,6 +145,13 @@ pub fn set_string(p: &mut PlantParams, r: u32, v: &str) -> Option<Result<(), Str
             "\"map\", \"none\"",
             &mut p.em_no_load_loss,
         ),
+        vr::SHIFT_LOGIC => choose(
+            "shift_logic",
+            v,
+            ShiftLogic::parse,
+            "\"speed\", \"kickdown\"",
+            &mut p.shift_logic,
+        ),
         _ => return None,
     })
 }
@@ -152,6 +161,7 @@ pub fn get_string(p: &PlantParams, r: u32) -> Option<&'static str> {
         vr::SPLIT => Some(p.split.as_str()),
         vr::ARBITRATION => Some(p.arbitration.as_str()),
         vr::EM_NO_LOAD_LOSS => Some(p.em_no_load_loss.as_str()),
+        vr::SHIFT_LOGIC => Some(p.shift_logic.as_str()),
         _ => None,
     }
 }

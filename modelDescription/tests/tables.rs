@@ -98,3 +98,41 @@ fn guids_differ_and_are_stable() {
     assert_ne!(plant::DESCRIPTION.guid(), controller::DESCRIPTION.guid());
     assert_eq!(plant::DESCRIPTION.guid(), plant::DESCRIPTION.guid());
 }
+
+/// `shift_logic` is a shared powertrain constant (the controller's model must shift as the plant does); its two
+/// values round-trip and any other is refused with the value named.
+#[test]
+fn shift_logic_is_shared_and_refuses_unknown_values() {
+    use hevsim_powertrain::params::ShiftLogic;
+    let vr = pt::vr::SHIFT_LOGIC;
+    assert_eq!(
+        plant::DESCRIPTION.by_name("shift_logic").map(|v| v.vr),
+        Some(vr)
+    );
+    assert_eq!(
+        controller::DESCRIPTION.by_name("shift_logic").map(|v| v.vr),
+        Some(vr)
+    );
+    let mut p = PlantParams::default();
+    assert_eq!(p.shift_logic, ShiftLogic::Kickdown);
+    for (name, logic) in [
+        ("speed", ShiftLogic::Speed),
+        ("kickdown", ShiftLogic::Kickdown),
+    ] {
+        pt::set_string(&mut p, vr, name).unwrap().unwrap();
+        assert_eq!(p.shift_logic, logic);
+        assert_eq!(pt::get_string(&p, vr), Some(name));
+    }
+    let e = pt::set_string(&mut p, vr, "kick-down")
+        .unwrap()
+        .unwrap_err();
+    assert_eq!(
+        e,
+        "shift_logic: \"kick-down\" is not one of \"speed\", \"kickdown\""
+    );
+    assert_eq!(
+        p.shift_logic,
+        ShiftLogic::Kickdown,
+        "a refused value changes nothing"
+    );
+}

@@ -3,7 +3,7 @@
 //!
 //! # Problem
 //!
-//! - Steps: [`CycleSteps`] (speed followed exactly; wheel force, gear from the shift schedule, demand or brake
+//! - Steps: [`CycleSteps`] (speed followed exactly; wheel force, gear from the plant's shift logic, demand or brake
 //!   pedal per step). The gear is not a control (the plant FMU shifts by its own schedule and has no gear input, so
 //!   a DP choosing gears would bound another vehicle and could not be replayed).
 //! - State: SOC on a uniform grid of `soc_points` nodes over `[soc_min, soc_max]` (default the plant's window

@@ -7,8 +7,9 @@
 //! - wheel force `F = m * accel + F_aero + F_roll + F_grade` with the aerodynamic force at the time-mean of `v²`
 //!   over the linear speed profile, `(v0² + v0 v1 + v1²) / 3` (its work over the step is then exact to first order);
 //!   `F = 0` at standstill (`v0 = v1 = 0`: brakes hold the car, as in the plant);
-//! - gear: the plant's shift schedule with hysteresis applied to `v_mean`, step after step, from 1st gear (the
-//!   gear is not a control: the plant shifts by its own schedule and the supervisor has no gear input);
+//! - gear: the plant's shift logic ([`Powertrain::select_gear`]) applied to `v_mean` and the torque demand that
+//!   gives `F` (0 if braking) in the gear engaged at the step's start, step after step, from 1st gear (the gear is
+//!   not a control: the plant shifts by its own logic and the supervisor has no gear input);
 //! - traction (`F > 0`): driver demand at the transmission input `T_dmd = F * r_w / (r_gear * r_fd * eta_trans)`,
 //!   the torque that gives `F` under the wheel-consistent split whatever the EM does;
 //! - braking (`F < 0`): accelerator 0, brake pedal `theta = T_EM(F) / T_EM,min` (the plant's eq. 20: the brake
@@ -48,7 +49,7 @@ pub struct Step {
     pub distance: f64,
     /// N, force the wheels must deliver (powertrain plus brakes).
     pub wheel_force: f64,
-    /// 1-based gear (shift schedule).
+    /// 1-based gear (the plant's shift logic).
     pub gear: u8,
     /// N.m at the transmission input (0 unless traction).
     pub torque_demand: f64,
@@ -79,7 +80,17 @@ impl CycleSteps {
             let dt = t1 - t0;
             let v_mean = 0.5 * (v0 + v1);
             let accel = (v1 - v0) / dt;
-            gear = pt.select_gear(v_mean, gear);
+            let wheel_force = if v_mean > 0.0 {
+                let v2 = (v0 * v0 + v0 * v1 + v1 * v1) / 3.0;
+                veh.mass * accel + veh.aero_coeff * v2 + veh.rolling_force + veh.grade_force
+            } else {
+                0.0
+            };
+            // The demand the trace implies in the gear engaged at the step's start, as the plant's driver asks it.
+            let implied = pt
+                .gearbox
+                .torque_for_wheel_force(wheel_force.max(0.0), gear);
+            gear = pt.select_gear(v_mean, gear, implied);
             let mut step = Step {
                 t: t0,
                 dt,
@@ -88,7 +99,7 @@ impl CycleSteps {
                 v_mean,
                 accel,
                 distance: v_mean * dt,
-                wheel_force: 0.0,
+                wheel_force,
                 gear,
                 torque_demand: 0.0,
                 brake: 0.0,
@@ -96,10 +107,7 @@ impl CycleSteps {
                 brake_followable: true,
             };
             if v_mean > 0.0 {
-                let v2 = (v0 * v0 + v0 * v1 + v1 * v1) / 3.0;
-                let f =
-                    veh.mass * accel + veh.aero_coeff * v2 + veh.rolling_force + veh.grade_force;
-                step.wheel_force = f;
+                let f = wheel_force;
                 if f >= 0.0 {
                     step.kind = StepKind::Traction;
                     step.torque_demand = pt.gearbox.torque_for_wheel_force(f, gear);

@@ -77,7 +77,7 @@ fn training(warm_start: WarmStart, runs: usize) -> (u64, u64) {
 fn ecms_episode_is_pinned() {
     assert_eq!(
         episode(StrategyKind::Ecms),
-        (0x40640ab2d5de0a3a, 0x3fddb24535957991)
+        (0x40614e484d2e030f, 0x3fdc635734f3da20)
     );
 }
 
@@ -85,7 +85,7 @@ fn ecms_episode_is_pinned() {
 fn aecms_episode_is_pinned() {
     assert_eq!(
         episode(StrategyKind::Aecms),
-        (0x40762613f2ae2c55, 0x3fe31e4ba976d545)
+        (0x4076af5aac2038bb, 0x3fe32509e049ce92)
     );
 }
 
@@ -93,7 +93,7 @@ fn aecms_episode_is_pinned() {
 fn pecms_episode_is_pinned() {
     assert_eq!(
         episode(StrategyKind::Pecms),
-        (0x4076211ef143bc03, 0x3fe317b567a36287)
+        (0x4076a29078be4a85, 0x3fe31b7866d6a5a7)
     );
 }
 
@@ -101,7 +101,7 @@ fn pecms_episode_is_pinned() {
 fn qlearning_first_training_run_is_pinned() {
     assert_eq!(
         episode(StrategyKind::QLearning),
-        (0x405c50326189159e, 0x3fe35dfa2939efb3)
+        (0x405e5279d74dd1a6, 0x3fe3691ea404d754)
     );
 }
 
@@ -109,7 +109,7 @@ fn qlearning_first_training_run_is_pinned() {
 fn cold_training_is_pinned() {
     assert_eq!(
         training(WarmStart::Cold, 8),
-        (0x1025526c3c722f0f, 0x4072be2acdd89c66)
+        (0x3bc4a4ccb4cdb93f, 0x4072be172c30c7ac)
     );
 }
 
@@ -117,7 +117,7 @@ fn cold_training_is_pinned() {
 fn heuristic_training_is_pinned() {
     assert_eq!(
         training(WarmStart::Heuristic, 8),
-        (0x617cbc012f3c350a, 0x4072be3426d05a3d)
+        (0xd4ab0f2d5cd5b7be, 0x4072be2244ada979)
     );
 }
 
@@ -125,6 +125,6 @@ fn heuristic_training_is_pinned() {
 fn ecms_training_is_pinned() {
     assert_eq!(
         training(WarmStart::Ecms, 8),
-        (0x6bd46a6a98470ed4, 0x4072bd7699226a2a)
+        (0xc3f889c431d84884, 0x4072bd61d9b055ec)
     );
 }

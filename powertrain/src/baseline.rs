@@ -8,7 +8,7 @@ use crate::powertrain::Powertrain;
 /// EM torque command [N.m] for the plant's outputs at a communication point.
 pub fn rule_based_em_torque(pt: &Powertrain, out: &PlantOutputs) -> f64 {
     let (v, soc, tdmd) = (out.vehicle_speed, out.soc, out.torque_demand);
-    let gear = pt.select_gear(v, out.gear.clamp(1, 4) as u8);
+    let gear = pt.select_gear(v, out.gear.clamp(1, 4) as u8, tdmd);
     if tdmd <= 0.0 {
         return 0.0;
     }

@@ -5,7 +5,7 @@
 //! API CONTRACT (the FMU, controller and master crates are written against these names; add freely, do not rename):
 //! - `params::PlantParams` (all fields below, `Default` = the documented defaults), `params::SplitMode`
 //! - `maps::Maps::{embedded(), from_dir(&Path) -> Result<Maps, MapError>}`, `maps::MAP_FILES`
-//! - `powertrain::Powertrain::{new(PlantParams, Arc<Maps>), select_gear(speed_mps, current_gear) -> u8,
+//! - `powertrain::Powertrain::{new(PlantParams, Arc<Maps>), select_gear(speed_mps, current_gear, torque_demand_nm) -> u8,
 //!    operating_point(speed_mps, gear, torque_demand_nm, em_torque_cmd_nm, soc) -> OperatingPoint}`
 //! - `plant::Plant::{new(PlantParams, Arc<Maps>) -> Result<Plant, ParamError>, step(t, h, speed_ref, speed_ref_der,
 //!    em_torque_cmd), outputs() -> PlantOutputs, state() -> PlantState, set_state(PlantState)}`
@@ -37,6 +37,6 @@ pub mod vehicle;
 
 pub use cycle::{CycleError, DriveCycle};
 pub use maps::{MapError, Maps, MAP_FILES};
-pub use params::{ParamError, PlantParams, SplitMode};
+pub use params::{ParamError, PlantParams, ShiftLogic, SplitMode};
 pub use plant::{EnergyLedger, Plant, PlantOutputs, PlantState, StepError};
 pub use powertrain::{OperatingPoint, Powertrain};

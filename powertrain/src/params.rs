@@ -64,6 +64,34 @@ impl Arbitration {
     }
 }
 
+/// How the gearbox chooses its gear (`gearbox`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ShiftLogic {
+    /// The speed-only schedule: upshift above `shift_up_speed`, downshift below `shift_down_speed`, whatever the
+    /// driver asks.
+    Speed,
+    /// The speed schedule plus load-dependent lines, as an automatic's shift map has: a downshift (kick-down) when
+    /// the driver asks more wheel force than the engine can give at full load in the current gear, and the
+    /// schedule's upshift held back until the upper gear leaves the engine a reserve (`gearbox` has the rule).
+    Kickdown,
+}
+
+impl ShiftLogic {
+    pub fn parse(s: &str) -> Option<ShiftLogic> {
+        match s {
+            "speed" => Some(ShiftLogic::Speed),
+            "kickdown" => Some(ShiftLogic::Kickdown),
+            _ => None,
+        }
+    }
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            ShiftLogic::Speed => "speed",
+            ShiftLogic::Kickdown => "kickdown",
+        }
+    }
+}
+
 /// Losses of the EM (and its inverter) at zero torque.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum EmNoLoadLoss {
@@ -117,8 +145,8 @@ pub struct PlantParams {
     pub final_drive_ratio: f64,
     /// Gearbox + final drive efficiency (our default 0.95).
     pub transmission_efficiency: f64,
-    /// rpm: upshift when the engine would exceed this in the current gear. Default 3000. The schedule depends on
-    /// speed only (the plant has no gear input), so it is a compromise: the engine's best point is about 2200 rpm
+    /// rpm: upshift when the engine would exceed this in the current gear (under `ShiftLogic::Kickdown` only once
+    /// the upper gear can carry the demand). Default 3000. The schedule's speed lines are a compromise: the engine's best point is about 2200 rpm
     /// and 77 N.m, and at low power the lowest speed is best, which argues for early upshifts; but the lowest
     /// upshift that cannot hunt with the 1300 rpm downshift is 1300 x 1.83 (the largest ratio step) = 2385 rpm,
     /// and an earlier upshift leaves less torque at the wheels for the driver's accelerations. After an upshift
@@ -128,6 +156,8 @@ pub struct PlantParams {
     /// rpm: downshift when the engine would fall below this in the current gear. Default 1300: 500 rpm above idle,
     /// so every gear but the first keeps the engine in 800..6000 rpm; 1st gear below idle uses the slipping clutch.
     pub shift_down_speed: f64,
+    /// Whether the gear also depends on the driver's demand (default `Kickdown`).
+    pub shift_logic: ShiftLogic,
     // engine
     /// rpm (Table 1: 800).
     pub engine_idle_speed: f64,
@@ -200,6 +230,7 @@ impl PlantParams {
         transmission_efficiency: 0.95,
         shift_up_speed: 3000.0,
         shift_down_speed: 1300.0,
+        shift_logic: ShiftLogic::Kickdown,
         engine_idle_speed: 800.0,
         engine_max_speed: 6000.0,
         fuel_lhv: GASOLINE_LHV_J_PER_KG,
@@ -442,5 +473,9 @@ mod tests {
             assert_eq!(EmNoLoadLoss::parse(m.as_str()), Some(m));
         }
         assert_eq!(EmNoLoadLoss::parse("zero"), None);
+        for l in [ShiftLogic::Speed, ShiftLogic::Kickdown] {
+            assert_eq!(ShiftLogic::parse(l.as_str()), Some(l));
+        }
+        assert_eq!(ShiftLogic::parse("Kickdown"), None);
     }
 }

@@ -1,7 +1,7 @@
 //! The forward-looking plant: driver in the loop, fixed sub-steps inside each communication step.
 //!
 //! Per sub-step of length `dt` (explicit Euler, inputs held): the driver sees `v_ref(tau) - v` at the sub-step's
-//! start, the gear is selected for `v`, [`Powertrain::evaluate`] gives the component torques, powers and the fuel
+//! start, the gear is selected for `v` and the driver's demand, [`Powertrain::evaluate`] gives the component torques, powers and the fuel
 //! rate (under `Arbitration::Hold` only at the step's first sub-step; the others keep the engine it gave,
 //! [`Powertrain::evaluate_held`]), and the vehicle integrates `m dv/dt = F_wheels - F_road(v) - F_friction` with
 //! those forces held. SOC integrates the held current. The [`EnergyLedger`] records the exact energy of each flow under these held
@@ -239,7 +239,9 @@ impl Plant {
         let pedals = self
             .driver
             .peek(&s.driver, d.speed_ref.max(0.0), v, self.pt.params.substep);
-        let gear = self.pt.select_gear(v, s.gear);
+        let gear = self
+            .pt
+            .select_gear(v, s.gear, self.driver.torque_demand(&pedals));
         let cmd = EmCommand::new(&self.pt.maps, d.em_torque_cmd);
         let hints = &mut CellHints::default();
         let op = self.evaluate(v, gear, &pedals, cmd, self.pt.params.substep, hints);
@@ -281,10 +283,11 @@ impl Plant {
         let pedals = self
             .driver
             .peek(&s.driver, speed_ref.max(0.0), v, self.pt.params.substep);
-        let gear = self.pt.select_gear(v, s.gear);
+        let torque_demand = self.driver.torque_demand(&pedals);
+        let gear = self.pt.select_gear(v, s.gear, torque_demand);
         let o = &mut self.state.outputs;
         o.vehicle_speed = v;
-        o.torque_demand = self.driver.torque_demand(&pedals);
+        o.torque_demand = torque_demand;
         o.soc = self.state.soc;
         o.em_speed = self.pt.em.speed(v);
         o.gear = gear as i32;
@@ -389,7 +392,9 @@ impl Plant {
         let pedals = self
             .driver
             .update(&mut self.state.driver, speed_ref, v0, dt);
-        let gear = self.pt.select_gear(v0, self.state.gear);
+        let gear = self
+            .pt
+            .select_gear(v0, self.state.gear, self.driver.torque_demand(&pedals));
         let mut hints = self.hints;
         let op = match *held {
             None => {

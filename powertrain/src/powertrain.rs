@@ -161,10 +161,15 @@ impl Powertrain {
         Ok(Powertrain::new(params, maps))
     }
 
-    /// Gear for `speed_mps` given the current 1-based gear (shift schedule with hysteresis).
+    /// Gear for `speed_mps` given the current 1-based gear when the driver asks `torque_demand_nm` at the
+    /// transmission input ([`Gearbox::select_gear`] with this engine's full-load curve): the one shift rule of the
+    /// plant, ECMS's model and the DP.
     #[inline(always)]
-    pub fn select_gear(&self, speed_mps: f64, current_gear: u8) -> u8 {
-        self.gearbox.select_gear(speed_mps, current_gear)
+    pub fn select_gear(&self, speed_mps: f64, current_gear: u8, torque_demand_nm: f64) -> u8 {
+        self.gearbox
+            .select_gear(speed_mps, current_gear, torque_demand_nm, |w| {
+                self.engine.max_torque(&self.maps, w)
+            })
     }
 
     /// Transmission-input speed [rad/s].

@@ -6,7 +6,7 @@
 
 mod common;
 
-use hevsim_powertrain::params::Arbitration;
+use hevsim_powertrain::params::{Arbitration, ShiftLogic};
 use hevsim_powertrain::{DriveCycle, PlantParams};
 use std::f64::consts::PI;
 
@@ -25,6 +25,11 @@ const TRANSMISSION_EFFICIENCY: f64 = 0.95;
 const SHIFT_UP_RPM: f64 = 3000.0;
 const SHIFT_DOWN_RPM: f64 = 1300.0;
 const IDLE_RPM: f64 = 800.0;
+const MAX_RPM: f64 = 6000.0;
+/// Kick-down's documented thresholds: upshift at most at 90 % of the upper gear's full load, land at most at 90 %
+/// of the maximum speed.
+const UPSHIFT_LOAD: f64 = 0.9;
+const KICKDOWN_LANDING_RPM: f64 = 0.9 * MAX_RPM;
 const EM_REDUCTION: f64 = 6.0;
 
 const RAD_S_PER_RPM: f64 = PI / 30.0;
@@ -46,6 +51,8 @@ fn documented_defaults() {
     assert_eq!(p.shift_up_speed, SHIFT_UP_RPM);
     assert_eq!(p.shift_down_speed, SHIFT_DOWN_RPM);
     assert_eq!(p.engine_idle_speed, IDLE_RPM);
+    assert_eq!(p.engine_max_speed, MAX_RPM);
+    assert_eq!(p.shift_logic, ShiftLogic::Kickdown);
     assert_eq!(p.em_reduction_ratio, EM_REDUCTION);
 }
 
@@ -153,13 +160,33 @@ fn input_rpm(v: f64, gear: usize) -> f64 {
     v / WHEEL_RADIUS * GEAR_RATIOS[gear - 1] * FINAL_DRIVE / RAD_S_PER_RPM
 }
 
-/// The documented schedule: upshift while the engine would exceed 3000 rpm, downshift while it would fall below
-/// 1300 rpm, otherwise hold.
-fn next_gear(v: f64, mut gear: usize) -> usize {
-    while gear < 4 && input_rpm(v, gear) > SHIFT_UP_RPM {
+/// The documented shift logic (`shift_logic = kickdown`, README and docs/shifting.md), for a driver asking
+/// `demand` N.m at the transmission input: the speed schedule (upshift while the engine would exceed 3000 rpm,
+/// downshift while it would fall below 1300 rpm), except that an upshift waits until the wheel force asked in the
+/// current gear is at most 90 % of the upper gear's full-load wheel force (or the current gear would exceed 6000
+/// rpm), and a kick-down goes down while the demand exceeds the engine's full-load torque at the gear's speed, the
+/// lower gear keeps the engine at or below 5400 rpm and gives more full-load wheel force. Full load below idle is
+/// the idle speed's (slipping clutch).
+fn next_gear(v: f64, mut gear: usize, demand: f64, map: &EngineMap) -> usize {
+    let full_load = |g: usize| map.full_load(input_rpm(v, g).max(IDLE_RPM));
+    // Wheel force per N.m at the transmission input, up to the common factor eta / r_w.
+    let ratio = |g: usize| GEAR_RATIOS[g - 1] * FINAL_DRIVE;
+    while gear < 4
+        && input_rpm(v, gear) > SHIFT_UP_RPM
+        && (demand <= 0.0
+            || demand * ratio(gear) <= UPSHIFT_LOAD * full_load(gear + 1) * ratio(gear + 1)
+            || input_rpm(v, gear) > MAX_RPM)
+    {
         gear += 1;
     }
     while gear > 1 && input_rpm(v, gear) < SHIFT_DOWN_RPM {
+        gear -= 1;
+    }
+    while gear > 1
+        && demand > full_load(gear)
+        && input_rpm(v, gear - 1) <= KICKDOWN_LANDING_RPM
+        && full_load(gear - 1) * ratio(gear - 1) > full_load(gear) * ratio(gear)
+    {
         gear -= 1;
     }
     gear
@@ -170,7 +197,8 @@ fn input_torque(force: f64, gear: usize) -> f64 {
     force * WHEEL_RADIUS / (GEAR_RATIOS[gear - 1] * FINAL_DRIVE * TRANSMISSION_EFFICIENCY)
 }
 
-/// Steady cruise at 20 m/s, level road, EM command 0 N.m. Reached from rest by a 1 m/s² ramp, so the schedule
+/// Steady cruise at 20 m/s, level road, EM command 0 N.m. Reached from rest by a 1 m/s² ramp, which ends in 2nd
+/// (the upshift to 3rd waits for a 10 % reserve at full load in 3rd); at the cruise's road load the shift logic
 /// upshifts to 3rd (2nd would turn at 3949 rpm) and stays there (4th needs 23.6 m/s). The engine alone carries the
 /// road load through the transmission; the EM turns with the rear axle at zero torque and its no-load loss is drawn
 /// from the battery, not from the engine.
@@ -207,7 +235,12 @@ fn steady_cruise(arbitration: Arbitration) {
         "speed {} m/s",
         o.vehicle_speed
     );
-    let gear = next_gear(v_set, next_gear(v_set * 0.5, 1));
+    // The ramp ends in 2nd (its 1.9 kN is beyond 90 % of 3rd's 1.3 kN at full load); the cruise's road load
+    // upshifts to 3rd.
+    let map = EngineMap::read(1.0);
+    let full_load_force_3rd = map.full_load(input_rpm(v_set, 3)) / input_torque(1.0, 3);
+    assert!(MASS * 1.0 + road_load(v_set) > UPSHIFT_LOAD * full_load_force_3rd);
+    let gear = next_gear(v_set, 2, input_torque(road_load(v_set), 2), &map);
     assert_eq!(gear, 3, "the schedule puts 20 m/s in 3rd");
     assert_eq!(o.gear, gear as i32, "plant's gear at 20 m/s");
     let rpm = input_rpm(v_set, gear);
@@ -273,8 +306,8 @@ fn quasi_static_engine_only_fuel(c: &DriveCycle, map: &EngineMap) -> f64 {
         let dt = h / n_sub as f64;
         for s in 0..n_sub {
             let v = v0 + a * dt * (s as f64 + 0.5);
-            gear = next_gear(v, gear);
             let force = MASS * a + road_load(v);
+            gear = next_gear(v, gear, input_torque(force.max(0.0), gear), map);
             if v <= 0.0 || force <= 0.0 {
                 continue;
             }

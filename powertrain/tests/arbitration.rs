@@ -50,8 +50,8 @@ fn demand_feasible(pt: &Powertrain, v: f64, gear: u8, soc: f64, demand: f64) -> 
         .is_some()
 }
 
-fn gear_for(pt: &Powertrain, v: f64, from: u8) -> u8 {
-    pt.select_gear(v, from)
+fn gear_for(pt: &Powertrain, v: f64, from: u8, demand: f64) -> u8 {
+    pt.select_gear(v, from, demand)
 }
 
 proptest! {
@@ -70,7 +70,7 @@ proptest! {
         paper in any::<bool>(),
     ) {
         let pt = powertrain(if paper { SplitMode::Paper } else { SplitMode::Wheel });
-        let gear = gear_for(&pt, v, from);
+        let gear = gear_for(&pt, v, from, demand);
         let op = pt.operating_point(v, gear, demand, cmd, soc);
         let delivered = pt.engine_need(gear, demand, op.em_torque);
         if demand_feasible(&pt, v, gear, soc, demand) {
@@ -101,7 +101,7 @@ proptest! {
         held_torque in 1.0f64..115.0,
     ) {
         let pt = powertrain(SplitMode::Wheel);
-        let gear = gear_for(&pt, v, from);
+        let gear = gear_for(&pt, v, from, demand);
         let held = HeldEngine { on, torque: if on { held_torque } else { 0.0 } };
         let cmd = hevsim_powertrain::em::EmCommand::new(&pt.maps, 0.0);
         let mut hints = Default::default();
@@ -132,7 +132,7 @@ proptest! {
 fn a_charging_command_under_full_demand_is_overridden() {
     let pt = powertrain(SplitMode::Wheel);
     let v = 20.0;
-    let gear = pt.select_gear(v, 3);
+    let gear = pt.select_gear(v, 3, 400.0);
     let op = pt.operating_point(v, gear, 400.0, -100.0, 0.6);
     assert!(op.em_overridden && op.em_torque > 0.0, "{op:?}");
     assert_eq!(op.engine_torque, op.engine_torque_max);

@@ -129,7 +129,10 @@ fn plant_outputs_match_the_pure_operating_point() {
             assert_eq!(op.engine_speed, o.engine_speed);
             assert_eq!(op.em_torque, o.em_torque);
             assert_eq!(op.em_speed, o.em_speed);
-            assert_eq!(pt.select_gear(o.vehicle_speed, o.gear as u8), o.gear as u8);
+            assert_eq!(
+                pt.select_gear(o.vehicle_speed, o.gear as u8, o.torque_demand),
+                o.gear as u8
+            );
             checked += 1;
         }
     }
@@ -146,7 +149,7 @@ fn gear_schedule_has_hysteresis_and_keeps_the_engine_in_range() {
     // Sweep up to 45 m/s and back down.
     for i in (0..=900).chain((0..=900).rev()) {
         let v = i as f64 * 0.05;
-        let ng = pt.select_gear(v, g);
+        let ng = pt.select_gear(v, g, 0.0);
         if ng != g {
             shifts += 1;
         }
@@ -164,8 +167,8 @@ fn gear_schedule_has_hysteresis_and_keeps_the_engine_in_range() {
     assert_eq!(shifts, 6, "3 upshifts and 3 downshifts");
     // Hysteresis: between the thresholds the current gear is kept.
     let v = 12.0; // 2nd: 2366 rpm; 3rd: 1524 rpm
-    assert_eq!(pt.select_gear(v, 2), 2);
-    assert_eq!(pt.select_gear(v, 3), 3);
-    assert_eq!(pt.select_gear(0.0, 4), 1);
-    assert_eq!(pt.select_gear(40.0, 1), 4);
+    assert_eq!(pt.select_gear(v, 2, 0.0), 2);
+    assert_eq!(pt.select_gear(v, 3, 0.0), 3);
+    assert_eq!(pt.select_gear(0.0, 4, 0.0), 1);
+    assert_eq!(pt.select_gear(40.0, 1, 0.0), 4);
 }
