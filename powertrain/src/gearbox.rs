@@ -1,15 +1,15 @@
 //! Four-speed gearbox and final drive (eqs 6, 10) and its shift logic: a speed schedule with hysteresis and, with
 //! [`ShiftLogic::Kickdown`], the load-dependent lines of an automatic's shift map.
 //!
-//! The gear is a function of the vehicle speed, the previous gear and the wheel force the driver asks for, never of
-//! the SOC or the supervisor's command: the plant, ECMS's model and the DP (which knows the wheel force each step
-//! of the trace needs) then choose the same gear from the same inputs through [`Gearbox::select_gear`].
+//! The gear is a function of the vehicle speed, the previous gear and the driver's torque demand, never of the SOC
+//! or the supervisor's command: the plant, ECMS's model and the DP (which gives the demand that its wheel force
+//! implies in the engaged gear) then choose the same gear from the same inputs through [`Gearbox::select_gear`].
 //!
-//! Kick-down compares the demand with the engine's full-load wheel force in the current gear, not with the engine's
-//! plus the EM's: the gearbox sits between the engine and the front wheels only, so a shift changes only the
-//! engine's share (the EM drives the rear axle through its fixed reduction), and what the EM can add depends on the
-//! battery and on the supervisor, which the gear must not. Counting the EM's rated torque would never kick down
-//! when the pack is drained, which is when the engine alone must carry the car.
+//! Kick-down compares the demand with the engine's full load in the current gear, not with the engine's plus the
+//! EM's: the gearbox sits between the engine and the front wheels only, so a shift changes only the engine's share
+//! (the EM drives the rear axle through its fixed reduction), and what the EM can add depends on the battery and on
+//! the supervisor, which the gear must not. Counting the EM's rated torque would never kick down when the pack is
+//! drained, which is when the engine alone must carry the car.
 
 use crate::params::{PlantParams, ShiftLogic};
 use crate::units::RPM_TO_RAD_S;
