@@ -29,6 +29,7 @@ use crate::ecms::{fine_grid, PowertrainModel};
 use crate::error::ControlError;
 use crate::learning::{Episode, LearningState, NextRun, WarmStart};
 use crate::pecms::PecmsParams;
+use crate::plant_record::PlantRecord;
 use crate::qtable::Transition;
 use crate::strategy::{Constructor, Strategy, StrategyInputs, StrategyKind};
 use crate::supervisor::SupervisorConfig;
@@ -103,6 +104,8 @@ pub struct Settings {
     pub pecms: PecmsParams,
     /// The `supervisor` strategy's settings (its law is [`Settings::aecms`], its file `qtable_path`).
     pub supervisor: SupervisorConfig,
+    /// The plant this controller runs with, stored in every learned file it writes (`None`: unknown).
+    pub plant: Option<PlantRecord>,
 }
 
 impl Default for Settings {
@@ -122,6 +125,7 @@ impl Default for Settings {
             aecms: AecmsParams::default(),
             pecms: PecmsParams::default(),
             supervisor: SupervisorConfig::default(),
+            plant: None,
         }
     }
 }
@@ -143,6 +147,7 @@ impl fmt::Debug for Settings {
             .field("aecms", &self.aecms)
             .field("pecms", &self.pecms)
             .field("supervisor", &self.supervisor)
+            .field("plant", &self.plant)
             .finish()
     }
 }
@@ -386,6 +391,7 @@ fn validate(settings: Settings) -> Result<(StrategyKind, StrategyInputs), Contro
         aecms,
         pecms,
         supervisor,
+        plant,
     } = settings;
     config.validate()?;
     aecms.validate()?;
@@ -461,6 +467,7 @@ fn validate(settings: Settings) -> Result<(StrategyKind, StrategyInputs), Contro
             aecms,
             pecms,
             supervisor,
+            plant,
         },
     ))
 }

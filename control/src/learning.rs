@@ -36,6 +36,7 @@ use std::str::FromStr;
 
 use crate::config::{EcmsWarm, ExperienceFilter, QConfig};
 use crate::error::ControlError;
+use crate::plant_record::PlantRecord;
 use crate::qtable::{QTable, Transition};
 use crate::rng::SplitMix64;
 
@@ -263,6 +264,8 @@ pub struct LearningState {
     pub next_run: NextRun,
     /// Accepted experiences (Q updates applied).
     pub updates: u64,
+    /// The plant the table was learned on (`None`: unknown; the file's `plant` field, [`crate::plant_record`]).
+    pub plant: Option<PlantRecord>,
 }
 
 impl LearningState {
@@ -278,6 +281,7 @@ impl LearningState {
             iteration: 0,
             next_run: NextRun::Exploration,
             updates: 0,
+            plant: None,
         }
     }
 

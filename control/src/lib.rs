@@ -14,6 +14,7 @@
 //! - [`strategy`]: the [`Strategy`] trait, one module per strategy, and the registry of their names.
 //! - [`closed_loop`]: the controller and our plant in one process, without FMI.
 //! - [`persist`]: the Q-table file format, atomic writes, checked loads.
+//! - [`plant_record`]: the plant a learned file was learned on ([`PlantRecord`]), stored in every learned file.
 //! - [`rng`]: the deterministic random generator.
 
 pub mod aecms;
@@ -27,6 +28,7 @@ pub mod learning;
 pub mod pecms;
 pub mod persist;
 pub mod plant_model;
+pub mod plant_record;
 pub mod qtable;
 pub mod reward;
 pub mod rng;
@@ -43,6 +45,7 @@ pub use ecms::{Candidate, Ecms, PowertrainModel};
 pub use error::ControlError;
 pub use learning::{Episode, LearningState, NextRun, Policy, RunPlan, WarmStart};
 pub use pecms::{DemandPredictor, PecmsParams, Prediction, PredictiveEcms};
+pub use plant_record::PlantRecord;
 pub use qtable::{QTable, Transition};
 pub use reward::RewardParams;
 pub use rng::SplitMix64;

@@ -33,6 +33,7 @@
 //!   "iteration": 12,
 //!   "next_run": "exploration",
 //!   "updates": 3,
+//!   "plant": {"model_name": "HevPlant", "guid": "{...}", "file": "HevPlant.fmu", "parameters": {}, "controller_model": null},
 //!   "q": [
 //!     {"state": 0, "speed_mph": 0.0, "torque_nm": 0.0, "values": [0.0, ..., 0.0]},
 //!     ...
@@ -45,6 +46,8 @@
 //! - `r_tot` is the experience-evaluation criterion (return of the last greedy run, 0 before the first);
 //!   `iteration` the number of completed iterations; `next_run` `"exploration"` or `"greedy"`; `updates` the number
 //!   of accepted experiences.
+//! - `plant` is the plant the table was learned on ([`crate::plant_record`]), written only when the controller was
+//!   given one: a file without it (older files, other importers) loads with the plant unknown.
 //! - `q` has one row per state, in state order `state = (speed_bin * n_torque_bins + torque_bin) * n_soc_bins +
 //!   soc_bin` (`speed_bin * n_torque_bins + torque_bin` without SOC bins), each labelled with its bin values (and
 //!   `"soc"` only when the configuration has SOC bins), and one value per action in the order of
@@ -83,6 +86,7 @@ use serde::Deserialize;
 use crate::config::{AlphaSchedule, EcmsWarm, ExperienceFilter, QConfig};
 use crate::error::ControlError;
 use crate::learning::{LearningState, NextRun, WarmStart};
+use crate::plant_record::PlantRecord;
 use crate::qtable::QTable;
 
 /// Value of the `format` field.
@@ -291,6 +295,9 @@ pub fn to_json(state: &LearningState) -> Result<String, String> {
     let _ = writeln!(out, "  \"iteration\": {},", state.iteration);
     let _ = writeln!(out, "  \"next_run\": {},", str_lit(state.next_run.as_str()));
     let _ = writeln!(out, "  \"updates\": {},", state.updates);
+    if let Some(p) = &state.plant {
+        let _ = writeln!(out, "  \"plant\": {},", p.to_json());
+    }
     out.extend_from_slice(b"  \"q\": [\n");
     let ns = state.q.n_states();
     let write_visits = c.tracks_visits() || state.q.visits().iter().any(|&n| n != 0);
@@ -327,6 +334,8 @@ struct FileV1 {
     iteration: u64,
     next_run: String,
     updates: u64,
+    #[serde(default)]
+    plant: Option<PlantRecord>,
     q: Vec<RowV1>,
 }
 
@@ -460,6 +469,7 @@ pub fn from_json(text: &str) -> Result<LearningState, String> {
         iteration: file.iteration,
         next_run,
         updates: file.updates,
+        plant: file.plant,
     })
 }
 
@@ -952,6 +962,7 @@ mod tests {
 
     fn assert_bit_equal(a: &LearningState, b: &LearningState) {
         assert_eq!(a.config, b.config);
+        assert_eq!(a.plant, b.plant);
         assert_eq!(
             (a.warm_start, a.seed, a.iteration, a.next_run, a.updates),
             (b.warm_start, b.seed, b.iteration, b.next_run, b.updates)
@@ -982,6 +993,32 @@ mod tests {
         // no temporary file left behind
         assert_eq!(fs::read_dir(&d).unwrap().count(), 1);
         let _ = fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn the_plant_record_round_trips_and_its_absence_is_unknown() {
+        let mut st = learned();
+        let without = to_json(&st).unwrap();
+        assert!(!without.contains("\"plant\""), "no record, no field");
+        assert_eq!(from_json(&without).unwrap().plant, None);
+        let mut r = PlantRecord {
+            model_name: "HevPlant".into(),
+            guid: "{g}".into(),
+            file: "HevPlant.fmu".into(),
+            controller_model: Some("nominal".into()),
+            ..PlantRecord::default()
+        };
+        r.parameters
+            .insert("arbitration".into(), "follow \"quoted\"".into());
+        st.plant = Some(r.clone());
+        let with = to_json(&st).unwrap();
+        let back = from_json(&with).unwrap();
+        assert_eq!(back.plant, Some(r));
+        assert_bit_equal(&st, &back);
+        assert_eq!(to_json(&back).unwrap(), with);
+        // the table's lines are those of the file without the record
+        let rows = |t: &str| t.lines().filter(|l| l.contains("\"state\"")).count();
+        assert_eq!(rows(&with), rows(&without));
     }
 
     /// What `load` returns from memory after a `save` is what parsing the file gives, for every preset; a file

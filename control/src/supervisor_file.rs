@@ -5,11 +5,13 @@
 //! {"format": "hevsim-supervisor", "version": 1,
 //!  "config": {...}, "law": {...}, "predictor": {...}, "warm_start": "ecms", "seed": 1,
 //!  "iteration": 12, "updates": 3456,
+//!  "plant": {"model_name": "HevPlant", "guid": "{...}", "file": "HevPlant.fmu", "parameters": {...}},
 //!  "rows": [{"state": 0, "speed_mps": [null, 5.0], "demand_nm": [null, 20.0],
 //!            "values": [...], "visits": [...]}, ...]}
 //! ```
 //!
-//! `iteration` counts the runs the table has learned from; `rows` hold one value and one visit count per margin
+//! `plant` is the plant the table was learned on ([`crate::plant_record`]); it is written only when known, and a
+//! file without it loads with the plant unknown. `iteration` counts the runs the table has learned from; `rows` hold one value and one visit count per margin
 //! of [`SupervisorConfig::margins_nm`], one row per state in order, labelled with the state's bins (`null` for an
 //! open end). A file whose format, version, layout or numbers are wrong is an error naming the file and the field;
 //! one learned with other settings than the caller's is refused by [`load_compatible`], never silently reset.
@@ -23,6 +25,7 @@ use crate::error::ControlError;
 use crate::learning::WarmStart;
 use crate::pecms::PecmsParams;
 use crate::persist::write_atomic;
+use crate::plant_record::PlantRecord;
 use crate::supervisor::{MarginTable, SupervisorConfig};
 
 pub const FORMAT: &str = "hevsim-supervisor";
@@ -42,6 +45,8 @@ pub struct SupervisorState {
     /// Cell updates applied in all.
     pub updates: u64,
     pub table: MarginTable,
+    /// The plant the table was learned on (`None`: unknown).
+    pub plant: Option<PlantRecord>,
 }
 
 impl SupervisorState {
@@ -63,6 +68,7 @@ impl SupervisorState {
             iteration: 0,
             updates: 0,
             table,
+            plant: None,
         }
     }
 }
@@ -89,6 +95,8 @@ struct File {
     seed: u64,
     iteration: u64,
     updates: u64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    plant: Option<PlantRecord>,
     rows: Vec<Row>,
 }
 
@@ -127,6 +135,7 @@ pub fn to_json(st: &SupervisorState) -> Result<String, String> {
         seed: st.seed,
         iteration: st.iteration,
         updates: st.updates,
+        plant: st.plant.clone(),
         rows,
     };
     serde_json::to_string_pretty(&f).map_err(|e| e.to_string())
@@ -213,6 +222,7 @@ pub fn from_json(text: &str) -> Result<SupervisorState, String> {
         iteration: f.iteration,
         updates: f.updates,
         table,
+        plant: f.plant,
     })
 }
 
@@ -350,6 +360,23 @@ mod tests {
         .unwrap()
         .is_none());
         let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn the_plant_record_round_trips_and_its_absence_is_unknown() {
+        let mut st = learned();
+        let without = to_json(&st).unwrap();
+        assert!(!without.contains("\"plant\""));
+        assert_eq!(from_json(&without).unwrap().plant, None);
+        let mut r = PlantRecord {
+            model_name: "HevPlant".into(),
+            file: "HevPlant.fmu".into(),
+            ..PlantRecord::default()
+        };
+        r.parameters.insert("arbitration".into(), "follow".into());
+        st.plant = Some(r);
+        let with = to_json(&st).unwrap();
+        assert_eq!(from_json(&with).unwrap(), st);
     }
 
     #[test]

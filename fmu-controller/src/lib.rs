@@ -17,7 +17,7 @@ use hevsim_control::closed_loop;
 use hevsim_control::supervisor::SupervisorConfig;
 use hevsim_control::{
     AecmsParams, AlphaSchedule, Controller, EpisodeSummary, LearningMode, Observation, PecmsParams,
-    QConfig, Settings, StrategyKind, WarmStart,
+    PlantRecord, QConfig, Settings, StrategyKind, WarmStart,
 };
 use hevsim_fmi2::{
     export_fmu, Causality, InstantiateContext, Logger, Model, ModelDescription, Start, StepError,
@@ -52,6 +52,7 @@ struct Parameters {
     supervisor_margins: String,
     supervisor_speed_edges: String,
     supervisor_demand_edges: String,
+    plant_record: String,
     supervisor_epsilon_last_iteration: i32,
     supervisor_search_iterations: i32,
     supervisor_warm_visits: i32,
@@ -236,6 +237,8 @@ impl ControllerFmu {
                 demand_max_nm: x.pecms.demand_max,
             },
             supervisor: self.supervisor_config()?,
+            plant: PlantRecord::from_json(&p.plant_record)
+                .map_err(|e| format!("plant_record = {:?}: {e}", p.plant_record))?,
             ..Settings::default()
         };
         // The reward's heating value and the ECMS model are the plant's (its powertrain constants as set here).
@@ -294,6 +297,7 @@ impl ControllerFmu {
             vr::SUPERVISOR_MARGINS => &mut p.supervisor_margins,
             vr::SUPERVISOR_SPEED_EDGES => &mut p.supervisor_speed_edges,
             vr::SUPERVISOR_DEMAND_EDGES => &mut p.supervisor_demand_edges,
+            vr::PLANT_RECORD => &mut p.plant_record,
             _ => return None,
         })
     }
@@ -437,6 +441,7 @@ impl Model for ControllerFmu {
             vr::SUPERVISOR_MARGINS => p.supervisor_margins.clone(),
             vr::SUPERVISOR_SPEED_EDGES => p.supervisor_speed_edges.clone(),
             vr::SUPERVISOR_DEMAND_EDGES => p.supervisor_demand_edges.clone(),
+            vr::PLANT_RECORD => p.plant_record.clone(),
             _ => pt::get_string(&self.powertrain, r).unwrap_or("").to_owned(),
         }
     }

@@ -102,6 +102,8 @@ variables! {
             .desc("supervisor: golden-section iterations of its ECMS search over the EM command (then one parabolic step)"),
         SUPERVISOR_WARM_VISITS = 333 => Var::integer("supervisor_warm_visits").parameter().start_integer(5).min(0.0)
             .desc("supervisor: visits the ECMS warm start's model prices count as"),
+        PLANT_RECORD = 334 => Var::string("plant_record").parameter().start_string("")
+            .desc("The plant this controller runs with, as JSON (model_name, guid, file, parameters, controller_model), stored verbatim as the plant field of every learned file it writes; empty = unknown (the file then has no plant field)"),
     }
 }
 

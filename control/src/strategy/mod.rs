@@ -32,6 +32,7 @@ use crate::ecms::PowertrainModel;
 use crate::error::ControlError;
 use crate::learning::{LearningState, WarmStart};
 use crate::pecms::{PecmsParams, Prediction};
+use crate::plant_record::PlantRecord;
 use crate::qtable::Transition;
 use crate::supervisor::SupervisorConfig;
 
@@ -141,6 +142,8 @@ pub struct StrategyInputs {
     pub aecms: AecmsParams,
     pub pecms: PecmsParams,
     pub supervisor: SupervisorConfig,
+    /// The plant the controller runs with, for the learned file (`None`: unknown).
+    pub plant: Option<PlantRecord>,
 }
 
 /// Builds a strategy from its inputs.

@@ -21,6 +21,7 @@ use crate::ecms::{Candidate, Ecms, PowertrainModel};
 use crate::error::ControlError;
 use crate::learning::{Episode, LearningState, NextRun, Policy, RunPlan, WarmStart};
 use crate::persist;
+use crate::plant_record::PlantRecord;
 use crate::qtable::{GreedyCache, Transition};
 use crate::rng::SplitMix64;
 
@@ -50,6 +51,8 @@ pub struct QLearningStrategy {
     qtable_path: Option<PathBuf>,
     qtable_sync: bool,
     model: Option<Box<dyn PowertrainModel + Send>>,
+    /// The plant this controller runs with, written into the file.
+    plant: Option<PlantRecord>,
     learning: LearningState,
     ecms_actions: Ecms,
     episode: Episode,
@@ -77,6 +80,7 @@ impl QLearningStrategy {
             qtable_sync,
             episode_capacity,
             model,
+            plant,
             ..
         } = inputs;
         let ecms_run = learning == LearningMode::Train && warm_start == WarmStart::Ecms;
@@ -114,6 +118,7 @@ impl QLearningStrategy {
             qtable_path,
             qtable_sync,
             model,
+            plant,
             episode,
             considered,
             rng: SplitMix64::new(seed),
@@ -173,6 +178,13 @@ impl Strategy for QLearningStrategy {
                     Some(st) => st,
                     None => LearningState::new(self.config.clone(), self.warm_start, self.seed),
                 };
+            if train {
+                if let (Some(file), Some(ours)) = (&self.learning.plant, &self.plant) {
+                    if let Some(why) = file.continuation_conflict(ours) {
+                        return Err(ControlError::file(p, why));
+                    }
+                }
+            }
         }
         let (run, kind) = if train {
             let plan = self.learning.plan();
@@ -244,6 +256,9 @@ impl Strategy for QLearningStrategy {
         };
         let backup = self.qtable_path.as_ref().map(|_| self.learning.clone());
         let ev = self.learning.finish_run(&plan, &self.episode)?;
+        if self.plant.is_some() {
+            self.learning.plant.clone_from(&self.plant);
+        }
         let mut outcome = RunOutcome {
             run_iteration: plan.iteration,
             evaluated: true,

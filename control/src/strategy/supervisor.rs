@@ -20,6 +20,7 @@ use crate::controller::{LearningMode, Observation, RunKind};
 use crate::ecms::PowertrainModel;
 use crate::error::ControlError;
 use crate::persist;
+use crate::plant_record::PlantRecord;
 use crate::qtable::Transition;
 use crate::rng::SplitMix64;
 use crate::supervisor::{run_of, Supervisor, SupervisorRun};
@@ -33,6 +34,8 @@ pub struct SupervisorStrategy {
     learning: LearningMode,
     path: Option<PathBuf>,
     sync: bool,
+    /// The plant this controller runs with, written into the file.
+    plant: Option<PlantRecord>,
     /// (kind, how it acts, iteration or 0) of the run in progress.
     run: Option<(RunKind, SupervisorRun, u64)>,
 }
@@ -56,6 +59,7 @@ impl SupervisorStrategy {
             aecms,
             pecms,
             supervisor,
+            plant,
             ..
         } = inputs;
         let model = model.ok_or_else(|| {
@@ -80,6 +84,7 @@ impl SupervisorStrategy {
             learning,
             path: qtable_path,
             sync: qtable_sync,
+            plant,
             run: None,
         })
     }
@@ -114,6 +119,13 @@ impl Strategy for SupervisorStrategy {
                     st.seed,
                 ),
             };
+            if train {
+                if let (Some(file), Some(ours)) = (&self.state.plant, &self.plant) {
+                    if let Some(why) = file.continuation_conflict(ours) {
+                        return Err(ControlError::file(p, why));
+                    }
+                }
+            }
             self.sup.set_table(self.state.table.clone())?;
         }
         let iteration = self.state.iteration + 1;
@@ -170,6 +182,9 @@ impl Strategy for SupervisorStrategy {
         next.table = self.sup.table().clone();
         next.iteration += 1;
         next.updates += n;
+        if self.plant.is_some() {
+            next.plant.clone_from(&self.plant);
+        }
         let mut saved = false;
         if let Some(p) = &self.path {
             if let Err(e) = supervisor_file::save(p, &next, self.sync) {
