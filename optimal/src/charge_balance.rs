@@ -32,6 +32,14 @@
 //! energy), where it is charge-sustaining by force: the figure is then what it burns in steady repeated use, which
 //! is the honest comparison. The bound [`MAX_REPEATS`] is sized for that walk (see its documentation).
 //!
+//! # Back to back in one continuous simulation ([`back_to_back`])
+//!
+//! A plant whose initial SOC cannot be set (a third-party FMU without such a parameter) can neither be run from
+//! the plan's SOCs nor restarted from the SOC a repeat ended at. J1711's repeated test is then run as on a
+//! dynamometer: the cycle driven again and again in one continuous simulation (no reset between repeats, so every
+//! state of the plant and the controller carries over), until a repeat is charge-sustaining; that repeat's fuel is
+//! the result (method `back_to_back`). The first repeat starts from the plant's own initial state.
+//!
 //! # Which one ([`charge_balanced`], [`BalancePlan`])
 //!
 //! Run from the initial SOCs of the plan (0.57, 0.6, 0.63 by default). Use the regression when it is well
@@ -343,6 +351,8 @@ pub fn repeat_until_sustaining<E>(
 pub enum Method {
     J1711Regression,
     RepeatUntilSustaining,
+    /// Repeats in one continuous simulation (the plant's initial SOC cannot be set): [`back_to_back`].
+    BackToBack,
     /// No charge-balanced figure: the regression was not usable and no repeat was charge-sustaining.
     None,
 }
@@ -352,6 +362,7 @@ impl Method {
         match self {
             Method::J1711Regression => "j1711_regression",
             Method::RepeatUntilSustaining => "repeat_until_sustaining",
+            Method::BackToBack => "back_to_back",
             Method::None => "none",
         }
     }
@@ -495,12 +506,16 @@ pub struct ChargeBalanced {
     /// Every run the figure is made of followed the trace (the plan's runs for the regression, the sustaining
     /// repeat for the repeats); `false` also when a run was not rated or there is no figure.
     pub trace_followed: bool,
+    /// What the figure could not check, each with why (e.g. the plant has no fuel mass output, its initial SOC
+    /// cannot be set); empty when everything was checked.
+    #[serde(default)]
+    pub not_checked: Vec<String>,
 }
 
 impl ChargeBalanced {
     /// One line for the terminal: `"charge-balanced 55.1 mpg (j1711_regression, 3 runs, R² 0.998)"`.
     pub fn summary_line(&self) -> String {
-        match (self.method, self.mpg) {
+        let line = match (self.method, self.mpg) {
             (Method::J1711Regression, Some(m)) => {
                 let r = self.regression.as_ref().expect("regression result");
                 format!(
@@ -518,9 +533,77 @@ impl ChargeBalanced {
                 "charge-balanced {m:.2} mpg (repeat_until_sustaining, repeat {} of the cycle)",
                 self.sustaining_repeat.unwrap_or(0)
             ),
+            (Method::BackToBack, Some(m)) => format!(
+                "charge-balanced {m:.2} mpg (back_to_back, repeat {} of the cycle in one continuous run)",
+                self.sustaining_repeat.unwrap_or(0)
+            ),
             _ => format!("charge-balanced: none ({})", self.reason),
+        };
+        if self.not_checked.is_empty() {
+            line
+        } else {
+            format!("{line}; not checked: {}", self.not_checked.join("; "))
         }
     }
+}
+
+/// Drive the cycle back to back in one continuous simulation until a repeat is charge-sustaining (|NEC| <= 1 % of
+/// its fuel energy), at most `max_repeats` repeats: `next()` drives the next repeat from the state the previous one
+/// left. `why` says why this method (it begins the reason). The sustaining repeat's fuel is the figure; without
+/// one, the method is `none`. Errors: `max_repeats` 0, or the first error of `next`.
+pub fn back_to_back<E: From<ChargeBalanceError>>(
+    max_repeats: usize,
+    why: &str,
+    mut next: impl FnMut() -> Result<BalanceRun, E>,
+) -> Result<ChargeBalanced, E> {
+    if max_repeats == 0 {
+        return Err(ChargeBalanceError::BadPlan("max_repeats is 0".into()).into());
+    }
+    let mut repeats: Vec<BalanceRun> = Vec::new();
+    while repeats.len() < max_repeats {
+        let r = next()?;
+        repeats.push(r);
+        if r.is_charge_sustaining() {
+            break;
+        }
+    }
+    let first = repeats[0];
+    let last = *repeats.last().expect("at least one repeat");
+    let sustaining = last.is_charge_sustaining().then_some(repeats.len());
+    let (method, fuel_g, reason) = match sustaining {
+        Some(k) => (
+            Method::BackToBack,
+            Some(last.economy.fuel_g),
+            format!(
+                "{why}; repeat {k} of one continuous run is charge-sustaining (NEC {:+.2} % of fuel energy)",
+                100.0 * last.economy.nec_fraction
+            ),
+        ),
+        None => (
+            Method::None,
+            None,
+            format!(
+                "{why}; not charge-sustaining after {} repeats of one continuous run",
+                repeats.len()
+            ),
+        ),
+    };
+    Ok(ChargeBalanced {
+        method,
+        fuel_g,
+        distance_m: last.economy.distance_m,
+        mpg: fuel_g.map(|f| mpg_or_inf(last.economy.distance_m, f)),
+        raw_mpg: first.economy.mpg,
+        corrected_mpg: first.economy.corrected_mpg,
+        nominal_soc: first.soc_initial,
+        reason,
+        regression: None,
+        runs: Vec::new(),
+        repeats,
+        sustaining_repeat: sustaining,
+        trace_followed: sustaining.is_some() && last.trace_followed == Some(true),
+        not_checked: Vec::new(),
+    })
 }
 
 /// Apply the rule of the module: the plan's runs, J1711's regression when it is well conditioned, else repeats
@@ -557,6 +640,7 @@ pub fn charge_balanced<E: From<ChargeBalanceError>>(
         repeats: Vec::new(),
         sustaining_repeat: None,
         trace_followed: false,
+        not_checked: Vec::new(),
     };
     match (regression, refusal) {
         (Some(reg), None) => {
@@ -608,7 +692,7 @@ pub fn charge_balanced<E: From<ChargeBalanceError>>(
     let followed = |r: &BalanceRun| r.trace_followed == Some(true);
     out.trace_followed = match out.method {
         Method::J1711Regression => out.runs.iter().all(followed),
-        Method::RepeatUntilSustaining => out
+        Method::RepeatUntilSustaining | Method::BackToBack => out
             .sustaining_repeat
             .and_then(|i| out.repeats.get(i - 1))
             .is_some_and(followed),
@@ -939,5 +1023,53 @@ mod tests {
             let e = charge_balanced(&bad, |s| Ok(run(s, s, 300.0, 0.0))).unwrap_err();
             assert!(matches!(e, ChargeBalanceError::BadPlan(_)), "{e:?}");
         }
+    }
+
+    #[test]
+    fn back_to_back_scores_the_first_sustaining_repeat() {
+        // A strategy that drains 3 % of its fuel energy per repeat until the pack's floor, where it balances.
+        let nec = [0.03, 0.03, 0.002];
+        let mut k = 0;
+        let cb =
+            back_to_back::<ChargeBalanceError>(MAX_REPEATS, "initial SOC not settable", || {
+                let f = nec[k];
+                k += 1;
+                Ok(run(
+                    0.6 - 0.1 * k as f64,
+                    0.5 - 0.1 * k as f64,
+                    300.0 + k as f64,
+                    f * 300e-3 * LHV,
+                ))
+            })
+            .unwrap();
+        assert_eq!(cb.method, Method::BackToBack);
+        assert_eq!(cb.sustaining_repeat, Some(3));
+        assert_eq!(cb.repeats.len(), 3);
+        assert_eq!(cb.fuel_g, Some(303.0));
+        assert_eq!(cb.nominal_soc, 0.5, "the first repeat's own start");
+        assert!(cb.trace_followed && cb.runs.is_empty() && cb.regression.is_none());
+        assert!(
+            cb.reason.starts_with("initial SOC not settable; repeat 3"),
+            "{}",
+            cb.reason
+        );
+        assert!(
+            cb.summary_line().contains("back_to_back, repeat 3"),
+            "{}",
+            cb.summary_line()
+        );
+        // never sustaining: no figure after the bound
+        let cb = back_to_back::<ChargeBalanceError>(4, "why", || {
+            Ok(run(0.6, 0.5, 300.0, 0.05 * 300e-3 * LHV))
+        })
+        .unwrap();
+        assert_eq!(
+            (cb.method, cb.fuel_g, cb.repeats.len()),
+            (Method::None, None, 4)
+        );
+        assert!(!cb.trace_followed);
+        assert!(
+            back_to_back::<ChargeBalanceError>(0, "why", || Ok(run(0.6, 0.6, 1.0, 0.0))).is_err()
+        );
     }
 }

@@ -47,6 +47,7 @@ fn method_tag(e: &Economy) -> &'static str {
     match e.balance_method {
         Some(Method::J1711Regression) => "[J1711 regression]",
         Some(Method::RepeatUntilSustaining) => "[repeats]",
+        Some(Method::BackToBack) => "[back-to-back]",
         Some(Method::None) => "[none]",
         None => "[not evaluated]",
     }

@@ -171,6 +171,9 @@ pub struct Summary {
     pub reference_feeding: String,
     pub plant: String,
     pub controller: String,
+    /// What this run's figures could not check, each with why (the plant's totals the master integrates itself,
+    /// a pack it does not know); empty for our plant.
+    pub not_checked: Vec<String>,
 }
 
 /// Write `value` as pretty JSON, atomically (a temporary file renamed over `path`: a kill leaves the old file or
@@ -229,6 +232,7 @@ pub fn run_once(sys: &LoadedSystem, req: &RunRequest) -> Result<Summary> {
         reference_feeding: sys.wiring.feeding.as_str().to_string(),
         plant: sys.plant_path().display().to_string(),
         controller: sys.controller_path().display().to_string(),
+        not_checked: crate::system::charge_balance::not_checked(sys, None),
     };
     ts.write_csv(&req.out.join("timeseries.csv"))?;
     write_json(&req.out.join("summary.json"), &summary)?;
@@ -243,10 +247,12 @@ pub fn run_once(sys: &LoadedSystem, req: &RunRequest) -> Result<Summary> {
     }
 }
 
-/// [`run_once`], then, when `charge_balanced`, its charge-balanced economy: the cycle of `req` run again from the
-/// initial SOCs of the default [`BalancePlan`] (and repeated when the rule asks for it) with the same system and
-/// controller setup, the result added to the summary and summary.json rewritten. The figure does not depend on the
-/// plant's `soc_init` of the run itself: the plan sets the initial SOC of each of its runs.
+/// [`run_once`], then, when `charge_balanced`, its charge-balanced economy, the result added to the summary and
+/// summary.json rewritten. A plant with a settable initial SOC (our `soc_init`, by name or mapped): the cycle of
+/// `req` run again from the initial SOCs of the default [`BalancePlan`] (and repeated when the rule asks for it)
+/// with the same system and controller setup; the figure does not depend on the plant's `soc_init` of the run
+/// itself. Any other plant: back-to-back repeats in one continuous simulation
+/// ([`crate::system::charge_balance::BackToBack`]). The figure lists what it could not check.
 ///
 /// [`BalancePlan`]: hevsim_optimal::charge_balance::BalancePlan
 pub fn run_once_balanced(
@@ -254,19 +260,28 @@ pub fn run_once_balanced(
     req: &RunRequest,
     charge_balanced: bool,
 ) -> Result<Summary> {
-    use crate::system::charge_balance::{self, SocRunner};
+    use crate::system::charge_balance::{self, BackToBack, SocRunner};
     let mut summary = run_once(sys, req)?;
     if !charge_balanced {
         return Ok(summary);
     }
     let feed = ReferenceFeed::new(&reference::load_cycle(req.cycle)?, STEP)?;
-    let mut runner = SocRunner::new(sys, feed, req.setup.clone())?;
-    let result = charge_balance::charge_balanced(
-        &hevsim_optimal::charge_balance::BalancePlan::default(),
-        |soc| runner.run(soc),
-        |m| corrected_economy(sys, m),
-    )
+    let not_checked = charge_balance::not_checked(sys, Some(&feed));
+    let mut result = if charge_balance::soc_settable(sys) {
+        let mut runner = SocRunner::new(sys, feed, req.setup.clone())?;
+        charge_balance::charge_balanced(
+            &hevsim_optimal::charge_balance::BalancePlan::default(),
+            |soc| runner.run(soc),
+            |m| corrected_economy(sys, m),
+        )
+    } else {
+        let mut runner = BackToBack::new(sys, feed, req.setup.clone())?;
+        charge_balance::back_to_back(&mut runner, "the plant's initial SOC cannot be set", |m| {
+            corrected_economy(sys, m)
+        })
+    }
     .map_err(|e| e.context(format!("--charge-balanced on {}", req.cycle)))?;
+    result.not_checked = not_checked;
     summary.charge_balanced = Some(result);
     write_json(&req.out.join("summary.json"), &summary)?;
     Ok(summary)
@@ -308,9 +323,9 @@ pub fn describe(s: &Summary) -> String {
         100.0 * s.metrics.time_within_2mph,
         s.metrics.max_speed_error_mps,
         crate::system::metrics::trace_verdict(s.metrics.drive_quality.as_ref())
-    ) + &s
-        .charge_balanced
-        .as_ref()
-        .map(|c| format!("; {}", c.summary_line()))
-        .unwrap_or_default()
+    ) + &match &s.charge_balanced {
+        Some(c) => format!("; {}", c.summary_line()),
+        None if !s.not_checked.is_empty() => format!("; not checked: {}", s.not_checked.join("; ")),
+        None => String::new(),
+    }
 }

@@ -1,11 +1,18 @@
-//! Connections by variable name between our signals ([`super::signals`]) and a plant FMU.
+//! Connections by variable name between our signals ([`super::signals`]) and our plant parameters
+//! ([`PARAMETERS`]) and a plant FMU.
 //!
-//! Our own HevPlant wires itself: every signal is looked up under its own name. For another plant the user maps
-//! our names to the plant's names, with a unit scale where the units differ (`theirs = factor * ours`):
+//! Our own HevPlant wires itself: every signal and parameter is looked up under its own name. For another plant
+//! the user maps our names to the plant's names, with a unit scale where the units differ (`theirs = factor *
+//! ours`), in one syntax for signals and parameters:
 //!
 //! - on the command line, `--map ours=theirs` or `--map ours=theirs*factor` (`--map ours=` disconnects an optional
-//!   signal);
-//! - in a system file (`--system FILE`, JSON, see [`SystemFile`]), which the flags override name by name.
+//!   signal, or says that the plant has no such parameter);
+//! - in a system file (`--system FILE`, JSON, see [`SystemFile`]), under `connections`, which the flags override
+//!   name by name.
+//!
+//! A parameter mapping is how the master writes one of our parameters into a plant that calls it otherwise:
+//! `--map soc_init=soc0_pct*100` makes the charge balance's initial SOC 0.57 reach the plant as `soc0_pct = 57`,
+//! and `--set plant.soc_init=0.55` set `soc0_pct = 55`. The plant's variable must be a Real parameter.
 //!
 //! Without an explicit factor the scale comes from the units: same unit name -> 1; both units defined (ours here,
 //! theirs in the plant's `<UnitDefinitions>`) -> from their SI factors; a side that declares no unit -> 1, with a
@@ -31,6 +38,15 @@ pub enum Target {
     Disconnected,
 }
 
+/// Our plant parameters: the ones the master itself writes (`soc_init`, the charge balance's initial SOC) or reads
+/// (`soc_min`, `soc_max`, the SOC window the charge balance keeps its initial SOCs inside). All dimensionless.
+pub const PARAMETERS: [&str; 3] = ["soc_init", "soc_min", "soc_max"];
+
+/// Every name of ours: the signals, then the parameters.
+fn our_names() -> impl Iterator<Item = &'static str> {
+    SIGNALS.iter().map(|s| s.name).chain(PARAMETERS)
+}
+
 /// The user's mapping from our names to the plant's names. Later entries for a name replace earlier ones.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Mapping {
@@ -40,15 +56,15 @@ pub struct Mapping {
 impl Mapping {
     /// Add `ours -> target`; `origin` says where it came from (for messages). Our name must exist.
     pub fn insert(&mut self, ours: &str, target: Target, origin: &str) -> Result<()> {
-        if signals::find(ours).is_none() {
-            let close = connections::close_matches(SIGNALS.iter().map(|s| s.name), ours, 5);
+        if signals::find(ours).is_none() && !PARAMETERS.contains(&ours) {
+            let close = connections::close_matches(our_names(), ours, 5);
             let hint = if close.is_empty() {
-                let all: Vec<&str> = SIGNALS.iter().map(|s| s.name).collect();
+                let all: Vec<&str> = our_names().collect();
                 format!("our names are {}", all.join(", "))
             } else {
                 format!("did you mean {}?", quoted(&close))
             };
-            bail!("{origin}: {ours:?} is not one of our signal names; {hint}");
+            bail!("{origin}: {ours:?} is not one of our signal or parameter names; {hint}");
         }
         if let Target::Variable {
             factor: Some(f), ..
@@ -224,10 +240,33 @@ pub struct Connection {
     pub scale: UnitScale,
 }
 
+/// One of our parameters resolved to a Real parameter of the plant.
+#[derive(Debug, Clone)]
+pub struct ParameterLink {
+    /// Our name (one of [`PARAMETERS`]).
+    pub ours: &'static str,
+    /// The plant's variable name.
+    pub theirs: String,
+    pub vr: u32,
+    /// `theirs = factor * ours + offset`.
+    pub scale: UnitScale,
+    /// The plant variable's start value, in our units (`None`: it declares none).
+    pub start: Option<f64>,
+    /// The plant variable's declared `min` and `max`, in its units.
+    pub range: (Option<f64>, Option<f64>),
+    /// Mapped by the user (`false`: the plant has a Real parameter of our name).
+    pub mapped: bool,
+}
+
 /// Every connection to the plant, plus notes worth telling the user (unit assumptions).
 #[derive(Debug, Clone)]
 pub struct PlantWiring {
     pub connections: Vec<Connection>,
+    /// Our parameters the plant has (by our name or by a mapping).
+    pub parameters: Vec<ParameterLink>,
+    /// Why each of our parameters the plant does not have is missing (our name, reason), for the figures that
+    /// need it.
+    pub missing_parameters: Vec<(&'static str, String)>,
     pub notes: Vec<String>,
 }
 
@@ -236,6 +275,94 @@ impl PlantWiring {
     pub fn get(&self, signal: usize) -> Option<&Connection> {
         self.connections.iter().find(|c| c.signal == signal)
     }
+
+    /// The link of our parameter `ours`, if the plant has it.
+    pub fn parameter(&self, ours: &str) -> Option<&ParameterLink> {
+        self.parameters.iter().find(|p| p.ours == ours)
+    }
+
+    /// Why the plant does not have our parameter `ours` (`None`: it has it).
+    pub fn missing_parameter(&self, ours: &str) -> Option<&str> {
+        self.missing_parameters
+            .iter()
+            .find(|(n, _)| *n == ours)
+            .map(|(_, why)| why.as_str())
+    }
+}
+
+/// Resolve our parameters against the plant: a mapping must name a Real parameter (else an error naming the
+/// variable); without one, a Real parameter of our name is used, and anything else leaves the parameter missing
+/// with the reason.
+fn resolve_parameters(
+    md: &ParsedModelDescription,
+    mapping: &Mapping,
+    fmu: &Path,
+    notes: &mut Vec<String>,
+) -> Result<(Vec<ParameterLink>, Vec<(&'static str, String)>)> {
+    let plant = fmu.display();
+    let (mut links, mut missing) = (Vec::new(), Vec::new());
+    for ours in PARAMETERS {
+        let (name, factor, origin) = match mapping.get(ours) {
+            Some((Target::Disconnected, origin)) => {
+                missing.push((ours, format!("{origin}: the plant has no {ours} parameter")));
+                continue;
+            }
+            Some((Target::Variable { name, factor }, origin)) => {
+                (name.as_str(), *factor, Some(origin.as_str()))
+            }
+            None => (ours, None, None),
+        };
+        let found = connections::find_typed(md, name, &[Causality::Parameter], ScalarType::Real);
+        let v = match (found, origin) {
+            (Ok(v), _) => v,
+            (Err(e), Some(origin)) => {
+                return Err(Error::new(format!(
+                    "{origin}: plant FMU {plant}: our parameter {ours} needs a Real parameter: {e}"
+                )))
+            }
+            (Err(e), None) => {
+                let why = match md.variable(ours) {
+                    None => format!(
+                        "plant FMU {plant} has no parameter {ours:?} and none is mapped (--map {ours}=THEIR_NAME)"
+                    ),
+                    Some(_) => format!("plant FMU {plant}: {e}"),
+                };
+                missing.push((ours, why));
+                continue;
+            }
+        };
+        let theirs = UnitSpec::of(md, v);
+        let scale = connections::scale_to(
+            UnitSpec {
+                name: None,
+                definition: None,
+            },
+            theirs,
+            factor,
+        )
+        .map_err(|e| Error::new(format!("plant FMU {plant}: our {ours} to {name:?}: {e}")))?;
+        if scale.source == ScaleSource::Unitless && theirs.name.is_some() {
+            notes.push(format!(
+                "{ours} [no unit] <-> plant parameter {name:?} [{}]: connected 1:1 (give a factor with --map \
+                 {ours}={name}*FACTOR if the units differ)",
+                theirs.name.unwrap_or("no unit")
+            ));
+        }
+        let start = match &v.start {
+            Some(crate::fmi::StartValue::Real(x)) => Some(scale.invert(*x)),
+            _ => None,
+        };
+        links.push(ParameterLink {
+            ours,
+            theirs: name.to_string(),
+            vr: v.value_reference,
+            scale,
+            start,
+            range: (v.min, v.max),
+            mapped: origin.is_some(),
+        });
+    }
+    Ok((links, missing))
 }
 
 fn causalities(s: &Signal) -> &'static [Causality] {
@@ -365,7 +492,13 @@ pub fn resolve(md: &ParsedModelDescription, mapping: &Mapping, fmu: &Path) -> Re
             }
         }
     }
-    Ok(PlantWiring { connections, notes })
+    let (parameters, missing_parameters) = resolve_parameters(md, mapping, fmu, &mut notes)?;
+    Ok(PlantWiring {
+        connections,
+        parameters,
+        missing_parameters,
+        notes,
+    })
 }
 
 #[cfg(test)]
@@ -399,5 +532,20 @@ mod tests {
         assert!(e.contains("\"abc\" is not a number"), "{e}");
         assert!(m.add_flag("soc=x*0").is_err());
         assert!(m.add_flag("soc").is_err());
+        // parameters map in the same syntax
+        m.add_flag("soc_init=soc0_pct*100").unwrap();
+        assert_eq!(
+            m.get("soc_init").unwrap().0,
+            Target::Variable {
+                name: "soc0_pct".into(),
+                factor: Some(100.0)
+            }
+        );
+        m.add_flag("soc_max=").unwrap();
+        let e = m.add_flag("soc_int=x").unwrap_err().to_string();
+        assert!(
+            e.contains("signal or parameter names") && e.contains("did you mean \"soc_init\""),
+            "{e}"
+        );
     }
 }

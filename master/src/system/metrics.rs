@@ -27,6 +27,10 @@ pub struct Accumulator {
     soc_final: f64,
     fuel_mass: Option<f64>,
     distance: Option<f64>,
+    /// The plant's `fuel_mass` and `distance` at the first point: its totals are counted from there (a run that
+    /// continues a simulation, as the charge balance's back-to-back repeats, starts from non-zero totals).
+    fuel_mass_start: f64,
+    distance_start: f64,
     /// `points` at the last observation that included `fuel_mass` and `distance`.
     exact_at: usize,
     /// Time, reference and vehicle speed at every point observed, for [`drive_quality::evaluate`].
@@ -59,6 +63,8 @@ impl Accumulator {
             soc_final: 0.0,
             fuel_mass: has_fuel_mass.then_some(0.0),
             distance: has_distance.then_some(0.0),
+            fuel_mass_start: 0.0,
+            distance_start: 0.0,
             exact_at: 0,
             time: Vec::with_capacity(points),
             target: Vec::with_capacity(points),
@@ -94,6 +100,14 @@ impl Accumulator {
         self.prev_speed = v;
         self.soc_final = values[idx::SOC];
         if all {
+            if k == 0 {
+                if self.fuel_mass.is_some() {
+                    self.fuel_mass_start = values[idx::FUEL_MASS];
+                }
+                if self.distance.is_some() {
+                    self.distance_start = values[idx::DISTANCE];
+                }
+            }
             self.exact_at = self.points;
             if let Some(f) = &mut self.fuel_mass {
                 *f = values[idx::FUEL_MASS];
@@ -111,11 +125,11 @@ impl Accumulator {
         let fuel_g = self
             .fuel_mass
             .filter(|_| exact)
-            .unwrap_or(self.fuel_integrated);
+            .map_or(self.fuel_integrated, |f| f - self.fuel_mass_start);
         let distance_m = self
             .distance
             .filter(|_| exact)
-            .unwrap_or(self.distance_trapezoid);
+            .map_or(self.distance_trapezoid, |d| d - self.distance_start);
         Metrics {
             mpg: units::mpg(distance_m, fuel_g),
             fuel_g,

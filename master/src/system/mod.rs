@@ -324,7 +324,15 @@ impl LoadedSystem {
         let plant_params = spec
             .plant_params
             .iter()
-            .map(|(n, v)| params::resolve(pmd, n, v, &format!("plant FMU {plant_name}")))
+            .map(|(n, v)| {
+                params::resolve_plant(
+                    pmd,
+                    &wiring.parameters,
+                    n,
+                    v,
+                    &format!("plant FMU {plant_name}"),
+                )
+            })
             .collect::<Result<Vec<_>>>()?;
         let controller_name = spec.controller.display().to_string();
         let mut controller_params = Vec::new();
@@ -600,6 +608,17 @@ impl System {
 
     /// Reset (unless fresh), write the parameters, initialise both instances. Returns (run_kind, iteration).
     fn start(&mut self, feed: &ReferenceFeed, setup: &ControllerSetup) -> Result<(i32, i32)> {
+        self.start_until(feed, setup, Some(feed.end_time()))
+    }
+
+    /// [`Self::start`] with the stop time given to both instances (`None`: open-ended, for runs that go on past
+    /// the feed's end, as the charge balance's back-to-back repeats).
+    fn start_until(
+        &mut self,
+        feed: &ReferenceFeed,
+        setup: &ControllerSetup,
+        stop: Option<f64>,
+    ) -> Result<(i32, i32)> {
         let t0 = feed.t0;
         let tp = |s: &Self, e| s.fail(Who::Plant, t0, e);
         let tc = |s: &Self, e| s.fail(Who::Controller, t0, e);
@@ -628,7 +647,6 @@ impl System {
             })
             .and_then(|()| params::apply(&mut self.controller, &w.controller_params))
             .map_err(|e| tc(self, e))?;
-        let stop = Some(feed.end_time());
         self.plant
             .setup_experiment(None, t0, stop)
             .and_then(|()| self.plant.enter_initialization_mode())

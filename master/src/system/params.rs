@@ -2,6 +2,7 @@
 //! `*_parameters`): resolved once against the FMU's model description into typed values, then written after every
 //! fmi2Reset (which restores the start values) and before initialisation.
 
+use super::mapping::ParameterLink;
 use crate::bail;
 use crate::error::{Error, Result};
 use crate::fmi::connections;
@@ -59,6 +60,66 @@ pub fn resolve(
         name: name.to_string(),
         vr: v.value_reference,
         value,
+    })
+}
+
+/// Resolve a plant assignment `name = text` (`--set plant.NAME=VALUE`, a system file's `plant_parameters`): by the
+/// plant's own names, except one of our parameters that the user mapped to another name, which is written through
+/// its mapping ([`mapped`]).
+pub fn resolve_plant(
+    md: &ParsedModelDescription,
+    links: &[ParameterLink],
+    name: &str,
+    text: &str,
+    fmu: &str,
+) -> Result<Assignment> {
+    match links
+        .iter()
+        .find(|l| l.ours == name && l.mapped && l.theirs != name)
+    {
+        Some(link) => {
+            let x: f64 = text.trim().parse().map_err(|_| {
+                Error::new(format!(
+                    "{fmu}: setting {name}={text}: {:?} is not a number (our {name} is mapped to the Real \
+                     parameter {:?})",
+                    text.trim(),
+                    link.theirs
+                ))
+            })?;
+            mapped(link, x, fmu)
+        }
+        None => resolve(md, name, text, fmu),
+    }
+}
+
+/// The assignment that gives our parameter the value `ours` through its link: the plant's parameter set to
+/// `factor * ours + offset`. Errors name both variables and values: a value that is not finite, or outside the
+/// plant variable's declared range.
+pub fn mapped(link: &ParameterLink, ours: f64, fmu: &str) -> Result<Assignment> {
+    let theirs = link.scale.apply(ours);
+    let what = || {
+        format!(
+            "{fmu}: our {} = {ours} is {} = {theirs} in the plant's terms",
+            link.ours, link.theirs
+        )
+    };
+    if !theirs.is_finite() {
+        bail!("{}, not a finite number", what());
+    }
+    let (lo, hi) = link.range;
+    if lo.is_some_and(|lo| theirs < lo) || hi.is_some_and(|hi| theirs > hi) {
+        let show = |b: Option<f64>| b.map_or("none".to_string(), |b| b.to_string());
+        bail!(
+            "{}, outside its declared range [{}, {}] (is the --map factor right?)",
+            what(),
+            show(lo),
+            show(hi)
+        );
+    }
+    Ok(Assignment {
+        name: link.theirs.clone(),
+        vr: link.vr,
+        value: Value::Real(theirs),
     })
 }
 
