@@ -1,10 +1,11 @@
 //! `hevsim evaluate`: a learned Q table on any cycle, greedy, learning off (the table is never written), with the
-//! settings the file records ([`super::table_settings`]).
+//! settings the file records ([`super::table_settings`]), on the plant it records ([`super::plant_settings`]).
 
 use std::path::PathBuf;
 
 use clap::Args;
 
+use super::plant_settings;
 use super::table_settings::TableSettings;
 use super::{load_spec, run_once_balanced, RunRequest, Summary, SystemArgs};
 use crate::bail;
@@ -28,6 +29,8 @@ pub struct EvaluateArgs {
     #[arg(long)]
     pub charge_balanced: bool,
     #[command(flatten)]
+    pub file_plant: super::plant_settings::FilePlantArgs,
+    #[command(flatten)]
     pub system: SystemArgs,
 }
 
@@ -38,7 +41,16 @@ pub fn run(args: &EvaluateArgs) -> Result<Summary> {
     let recorded = TableSettings::read(&args.qtable)?;
     let mut spec = args.system.spec()?;
     recorded.merge_into(&mut spec.controller_params, &args.qtable)?;
-    let sys = load_spec(&spec)?;
+    let file_plant = recorded.plant.as_ref();
+    let applied = plant_settings::apply(
+        file_plant,
+        &mut spec,
+        &args.qtable,
+        args.file_plant.ignore_file_plant,
+    );
+    let sys =
+        load_spec(&spec).map_err(|e| plant_settings::load_context(e, applied, &args.qtable))?;
+    let learned = plant_settings::compare(file_plant, &sys, &args.qtable, applied);
     run_once_balanced(
         &sys,
         &RunRequest {
@@ -52,6 +64,7 @@ pub fn run(args: &EvaluateArgs) -> Result<Summary> {
             },
             qtable: Some(&args.qtable),
             out: &args.out,
+            learned_plant: Some(learned),
         },
         args.charge_balanced,
     )

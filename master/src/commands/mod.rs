@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod evaluate;
 pub mod optimal;
+pub mod plant_settings;
 pub mod simulate;
 pub mod sweep;
 pub mod table_settings;
@@ -171,6 +172,11 @@ pub struct Summary {
     pub reference_feeding: String,
     pub plant: String,
     pub controller: String,
+    /// The plant this run ran: its FMU's identity and the plant parameters set.
+    pub plant_record: hevsim_control::PlantRecord,
+    /// With a learned file: the plant it was learned on, whether its settings were applied, and every difference.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub learned_plant: Option<plant_settings::LearnedPlant>,
     /// What this run's figures could not check, each with why (the plant's totals the master integrates itself,
     /// a pack it does not know); empty for our plant.
     pub not_checked: Vec<String>,
@@ -195,6 +201,8 @@ pub struct RunRequest<'a> {
     /// The Q-table file, reported in the summary.
     pub qtable: Option<&'a Path>,
     pub out: &'a Path,
+    /// With a learned file: the plant it was learned on ([`plant_settings`]), for the summary.
+    pub learned_plant: Option<plant_settings::LearnedPlant>,
 }
 
 /// One run into `out`: timeseries.csv and summary.json, also (partial) when the run fails, in which case the
@@ -232,6 +240,8 @@ pub fn run_once(sys: &LoadedSystem, req: &RunRequest) -> Result<Summary> {
         reference_feeding: sys.wiring.feeding.as_str().to_string(),
         plant: sys.plant_path().display().to_string(),
         controller: sys.controller_path().display().to_string(),
+        plant_record: sys.plant_record.clone(),
+        learned_plant: req.learned_plant.clone(),
         not_checked: crate::system::charge_balance::not_checked(sys, None),
     };
     ts.write_csv(&req.out.join("timeseries.csv"))?;

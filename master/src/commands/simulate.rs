@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::{load_system, run_once_balanced, RunRequest, Summary, SystemArgs};
+use super::{load_spec, plant_settings, run_once_balanced, RunRequest, Summary, SystemArgs};
 use crate::bail;
 use crate::error::Result;
 use crate::system::ControllerSetup;
@@ -30,6 +30,9 @@ pub struct SimulateArgs {
     /// charge-sustaining), added to summary.json as `charge_balanced`
     #[arg(long)]
     pub charge_balanced: bool,
+    /// (with --qtable)
+    #[command(flatten)]
+    pub file_plant: super::plant_settings::FilePlantArgs,
     #[command(flatten)]
     pub system: SystemArgs,
 }
@@ -48,7 +51,24 @@ pub fn run(args: &SimulateArgs) -> Result<Summary> {
             bail!("{}: no such Q-table file", q.display());
         }
     }
-    let sys = load_system(&args.system)?;
+    let mut spec = args.system.spec()?;
+    let mut learned = None;
+    let sys = match &args.qtable {
+        Some(q) => {
+            let file_plant = plant_settings::recorded_plant(q)?;
+            let ignore = args.file_plant.ignore_file_plant;
+            let applied = plant_settings::apply(file_plant.as_ref(), &mut spec, q, ignore);
+            let sys = load_spec(&spec).map_err(|e| plant_settings::load_context(e, applied, q))?;
+            learned = Some(plant_settings::compare(
+                file_plant.as_ref(),
+                &sys,
+                q,
+                applied,
+            ));
+            sys
+        }
+        None => load_spec(&spec)?,
+    };
     run_once_balanced(
         &sys,
         &RunRequest {
@@ -66,6 +86,7 @@ pub fn run(args: &SimulateArgs) -> Result<Summary> {
             },
             qtable: args.qtable.as_deref(),
             out: &args.out,
+            learned_plant: learned,
         },
         args.charge_balanced,
     )

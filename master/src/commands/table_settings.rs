@@ -61,6 +61,8 @@ pub struct TableSettings {
     pub parameters: Vec<(&'static str, Recorded)>,
     pub warm_start: String,
     pub seed: i32,
+    /// The plant the file was learned on (`None`: the file records none).
+    pub plant: Option<hevsim_control::PlantRecord>,
 }
 
 impl TableSettings {
@@ -142,6 +144,7 @@ impl TableSettings {
             parameters,
             warm_start: st.warm_start.as_str().to_string(),
             seed,
+            plant: st.plant.clone(),
         })
     }
 
@@ -173,6 +176,7 @@ impl TableSettings {
             parameters,
             warm_start: st.warm_start.as_str().to_string(),
             seed,
+            plant: st.plant.clone(),
         })
     }
 

@@ -62,6 +62,7 @@ pub fn all(r: &Results, system: &SystemArgs, out: &Path) -> Result<Vec<Figure>> 
                         setup,
                         qtable: Some(q),
                         out: &run,
+                        learned_plant: None,
                     },
                 )?;
                 let ts = read_csv(&run.join("timeseries.csv")).map_err(err)?;

@@ -152,6 +152,7 @@ fn evaluate(
             setup,
             qtable: qtable.as_deref(),
             out,
+            learned_plant: None,
         },
         true,
     )?;

@@ -164,6 +164,7 @@ pub fn run(sweep: &Sweep, p: &Point, system: &SystemArgs, out: &Path) -> Result<
                 cycle: sweep.cycle_path(c),
                 out: dir,
                 charge_balanced: true,
+                file_plant: Default::default(),
                 system: args.clone(),
             })
             .map_err(context)?;
@@ -186,6 +187,7 @@ pub fn run(sweep: &Sweep, p: &Point, system: &SystemArgs, out: &Path) -> Result<
                     },
                     qtable: None,
                     out: &dir,
+                    learned_plant: None,
                 },
                 true,
             )

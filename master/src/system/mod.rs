@@ -210,6 +210,8 @@ pub struct LoadedSystem {
     plant_path: PathBuf,
     controller_path: PathBuf,
     options: InstanceOptions,
+    /// The plant this system runs, as the learned files record it.
+    pub plant_record: hevsim_control::PlantRecord,
 }
 
 /// Logging always on (an FMU's own explanation of an error then reaches the error message, which quotes its last
@@ -369,6 +371,27 @@ impl LoadedSystem {
                 }
             }
         }
+        // The plant record, stored by a controller that has the parameter in every learned file it writes.
+        let plant_record = params::plant_record(pmd, &spec.plant, &spec.plant_params);
+        let user_record = spec
+            .controller_params
+            .iter()
+            .any(|(n, _)| n == params::PLANT_RECORD_PARAMETER);
+        if let (Ok(v), false) = (
+            connections::find_typed(
+                cmd,
+                params::PLANT_RECORD_PARAMETER,
+                &[Causality::Parameter],
+                ScalarType::String,
+            ),
+            user_record,
+        ) {
+            controller_params.push(Assignment {
+                name: params::PLANT_RECORD_PARAMETER.to_string(),
+                vr: v.value_reference,
+                value: Value::String(plant_record.to_json()),
+            });
+        }
         for a in &plant_params {
             if let Some(c) = wiring
                 .connections
@@ -426,6 +449,7 @@ impl LoadedSystem {
             plant_path: spec.plant.clone(),
             controller_path: spec.controller.clone(),
             options,
+            plant_record,
         })
     }
 

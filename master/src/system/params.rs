@@ -123,6 +123,28 @@ pub fn mapped(link: &ParameterLink, ours: f64, fmu: &str) -> Result<Assignment> 
     })
 }
 
+/// The record of the plant a system runs (for the controller's learned files and the summary): the plant FMU's
+/// model name, GUID and file name, and the plant assignments as the user gave them (a later one of a name wins).
+pub fn plant_record(
+    md: &ParsedModelDescription,
+    fmu: &std::path::Path,
+    assignments: &[(String, String)],
+) -> hevsim_control::PlantRecord {
+    hevsim_control::PlantRecord {
+        model_name: md.model_name.clone(),
+        guid: md.guid.clone(),
+        file: fmu
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        parameters: assignments.iter().cloned().collect(),
+        controller_model: None,
+    }
+}
+
+/// The controller's parameter that carries the plant record into its learned files.
+pub const PLANT_RECORD_PARAMETER: &str = "plant_record";
+
 /// Parse `NAME=VALUE`.
 pub fn split_assignment(s: &str, origin: &str) -> Result<(String, String)> {
     match s.split_once('=') {
