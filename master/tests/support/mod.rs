@@ -175,6 +175,40 @@ pub fn third_party_car() -> PathBuf {
     .clone()
 }
 
+/// ThirdPartyCarSoc.fmu (tests/fixtures/third_party_car_soc.py): ThirdPartyCar with its initial SOC as the
+/// parameter `soc0_pct` in percent, built with pythonfmu once per test binary (from the fixtures folder, where the
+/// script finds the ThirdPartyCar it extends; that file goes into the FMU's resources).
+pub fn third_party_car_soc() -> PathBuf {
+    static FMU: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    FMU.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
+        let out = Command::new(python())
+            .current_dir(&fixtures)
+            .args([
+                "-m",
+                "pythonfmu",
+                "build",
+                "-f",
+                "third_party_car_soc.py",
+                "third_party_car.py",
+            ])
+            .arg("-d")
+            .arg(dir.path())
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "pythonfmu build failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let fmu = dir.path().join("ThirdPartyCarSoc.fmu");
+        (dir, fmu)
+    })
+    .1
+    .clone()
+}
+
 /// The mapping of our names to ThirdPartyCar's, as --map flags. Speeds and torques scale through the units it
 /// declares (km/h, N.m); its kW battery power declares no unit, so the factor is explicit.
 pub const CAR_MAP: &[&str] = &[
