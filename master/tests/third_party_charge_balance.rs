@@ -244,7 +244,8 @@ fn bad_parameter_mappings_name_the_variable_and_value() {
         s(&out),
     ]);
     assert!(
-        e.contains("our soc_init = 0.57 is soc_init = 56.99") && e.contains("declared range [0, 1]"),
+        e.contains("our soc_init = 0.57 is soc_init = 56.99")
+            && e.contains("declared range [0, 1]"),
         "{e}"
     );
 }
