@@ -122,7 +122,8 @@ fn mapping_to_an_unknown_variable_lists_close_matches() {
     );
     let e = simulate_err(dir.path(), &["--map", "fuel_rat=fuel_rate"]);
     assert!(
-        e.contains("\"fuel_rat\" is not one of our signal names") && e.contains("\"fuel_rate\""),
+        e.contains("\"fuel_rat\" is not one of our signal or parameter names")
+            && e.contains("\"fuel_rate\""),
         "{e}"
     );
     let e = simulate_err(dir.path(), &["--map", "soc="]);

@@ -175,6 +175,7 @@ fn ecms_warm_start_iteration_one_acts_as_ecms_on_the_action_set() {
             setup,
             qtable: Some(&q),
             out: &out,
+            learned_plant: None,
         },
     )
     .unwrap();
