@@ -258,6 +258,9 @@ pub struct ParameterLink {
     pub mapped: bool,
 }
 
+/// One of our parameters the plant does not have: (our name, why).
+pub type MissingParameter = (&'static str, String);
+
 /// Every connection to the plant, plus notes worth telling the user (unit assumptions).
 #[derive(Debug, Clone)]
 pub struct PlantWiring {
@@ -266,7 +269,7 @@ pub struct PlantWiring {
     pub parameters: Vec<ParameterLink>,
     /// Why each of our parameters the plant does not have is missing (our name, reason), for the figures that
     /// need it.
-    pub missing_parameters: Vec<(&'static str, String)>,
+    pub missing_parameters: Vec<MissingParameter>,
     pub notes: Vec<String>,
 }
 
@@ -298,7 +301,7 @@ fn resolve_parameters(
     mapping: &Mapping,
     fmu: &Path,
     notes: &mut Vec<String>,
-) -> Result<(Vec<ParameterLink>, Vec<(&'static str, String)>)> {
+) -> Result<(Vec<ParameterLink>, Vec<MissingParameter>)> {
     let plant = fmu.display();
     let (mut links, mut missing) = (Vec::new(), Vec::new());
     for ours in PARAMETERS {
