@@ -373,25 +373,11 @@ impl LoadedSystem {
         }
         // The plant record, stored by a controller that has the parameter in every learned file it writes.
         let plant_record = params::plant_record(pmd, &spec.plant, &spec.plant_params);
-        let user_record = spec
-            .controller_params
-            .iter()
-            .any(|(n, _)| n == params::PLANT_RECORD_PARAMETER);
-        if let (Ok(v), false) = (
-            connections::find_typed(
-                cmd,
-                params::PLANT_RECORD_PARAMETER,
-                &[Causality::Parameter],
-                ScalarType::String,
-            ),
-            user_record,
-        ) {
-            controller_params.push(Assignment {
-                name: params::PLANT_RECORD_PARAMETER.to_string(),
-                vr: v.value_reference,
-                value: Value::String(plant_record.to_json()),
-            });
-        }
+        controller_params.extend(params::record_assignment(
+            cmd,
+            &plant_record,
+            &spec.controller_params,
+        ));
         for a in &plant_params {
             if let Some(c) = wiring
                 .connections

@@ -145,6 +145,30 @@ pub fn plant_record(
 /// The controller's parameter that carries the plant record into its learned files.
 pub const PLANT_RECORD_PARAMETER: &str = "plant_record";
 
+/// The controller assignment that hands it `record` (JSON), when the controller has the parameter
+/// [`PLANT_RECORD_PARAMETER`] and the user did not set it (`controller`: the user's controller assignments).
+pub fn record_assignment(
+    md: &ParsedModelDescription,
+    record: &hevsim_control::PlantRecord,
+    controller: &[(String, String)],
+) -> Option<Assignment> {
+    if controller.iter().any(|(n, _)| n == PLANT_RECORD_PARAMETER) {
+        return None;
+    }
+    let v = connections::find_typed(
+        md,
+        PLANT_RECORD_PARAMETER,
+        &[Causality::Parameter],
+        ScalarType::String,
+    )
+    .ok()?;
+    Some(Assignment {
+        name: PLANT_RECORD_PARAMETER.to_string(),
+        vr: v.value_reference,
+        value: Value::String(record.to_json()),
+    })
+}
+
 /// Parse `NAME=VALUE`.
 pub fn split_assignment(s: &str, origin: &str) -> Result<(String, String)> {
     match s.split_once('=') {
