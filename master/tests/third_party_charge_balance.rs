@@ -106,6 +106,36 @@ fn charge_balance_through_a_parameter_mapping() {
 }
 
 #[test]
+fn a_system_file_maps_parameters_under_connections() {
+    let car = third_party_car_soc();
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(&car, dir.path().join("car.fmu")).unwrap();
+    let system = dir.path().join("system.json");
+    std::fs::write(
+        &system,
+        r#"{
+  "plant": "car.fmu",
+  "connections": {
+    "speed_ref": "v_ref_kmh", "em_torque_cmd": "motor_torque", "vehicle_speed": "speed_kmh",
+    "torque_demand": "driver_torque", "soc": "state_of_charge", "fuel_rate": "fuel_gps",
+    "battery_power": {"name": "pbatt_kw", "factor": 0.001},
+    "soc_init": {"name": "soc0_pct", "factor": 100}
+  },
+  "plant_parameters": {"soc_init": 0.52}
+}"#,
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    hevsim_ok(&["simulate", "--system", s(&system), "--out", s(&out)]);
+    let sm = read_json(&out.join("summary.json"));
+    assert!((num(&sm, "soc_initial") - 0.52).abs() < 1e-12, "{sm}");
+    assert_eq!(
+        sm["plant_record"]["parameters"]["soc_init"], "0.52",
+        "as the user gave it"
+    );
+}
+
+#[test]
 fn back_to_back_repeats_when_the_initial_soc_cannot_be_set() {
     let car = third_party_car();
     let dir = tempfile::tempdir().unwrap();

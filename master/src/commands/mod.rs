@@ -33,8 +33,9 @@ pub struct SystemArgs {
     /// Controller FMU [default: HevController.fmu in $HEVSIM_FMU_DIR or target/fmu]
     #[arg(long, value_name = "FILE.fmu")]
     pub controller: Option<PathBuf>,
-    /// Connect our signal to a plant variable: ours=theirs, ours=theirs*factor (theirs = factor * ours), or
-    /// ours= to leave an optional signal unconnected. Repeatable; overrides the system file.
+    /// Connect our signal or parameter (soc_init, soc_min, soc_max) to a plant variable: ours=theirs,
+    /// ours=theirs*factor (theirs = factor * ours), or ours= to leave an optional signal unconnected (a parameter:
+    /// the plant has none). Repeatable; overrides the system file.
     #[arg(long = "map", value_name = "OURS=THEIRS[*FACTOR]")]
     pub map: Vec<String>,
     /// System file: JSON (plant, controller, connections, plant_parameters, controller_parameters) or an SSP

@@ -154,8 +154,10 @@ pub enum FileTarget {
 /// }
 /// ```
 ///
-/// `connections` maps our names to the plant's (`null` disconnects an optional signal; `factor`: theirs =
-/// factor * ours); the parameters are set on the instances before initialisation (numbers, booleans or strings).
+/// `connections` maps our signal and parameter names ([`PARAMETERS`]) to the plant's (`null` disconnects an
+/// optional signal, or says the plant has no such parameter; `factor`: theirs = factor * ours), e.g.
+/// `"soc_init": {"name": "soc0_pct", "factor": 100}`; the parameters are set on the instances before initialisation
+/// (numbers, booleans or strings).
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SystemFile {
