@@ -210,6 +210,8 @@ pub struct LoadedSystem {
     plant_path: PathBuf,
     controller_path: PathBuf,
     options: InstanceOptions,
+    /// The plant this system runs, as the learned files record it.
+    pub plant_record: hevsim_control::PlantRecord,
 }
 
 /// Logging always on (an FMU's own explanation of an error then reaches the error message, which quotes its last
@@ -324,7 +326,15 @@ impl LoadedSystem {
         let plant_params = spec
             .plant_params
             .iter()
-            .map(|(n, v)| params::resolve(pmd, n, v, &format!("plant FMU {plant_name}")))
+            .map(|(n, v)| {
+                params::resolve_plant(
+                    pmd,
+                    &wiring.parameters,
+                    n,
+                    v,
+                    &format!("plant FMU {plant_name}"),
+                )
+            })
             .collect::<Result<Vec<_>>>()?;
         let controller_name = spec.controller.display().to_string();
         let mut controller_params = Vec::new();
@@ -361,6 +371,13 @@ impl LoadedSystem {
                 }
             }
         }
+        // The plant record, stored by a controller that has the parameter in every learned file it writes.
+        let plant_record = params::plant_record(pmd, &spec.plant, &spec.plant_params);
+        controller_params.extend(params::record_assignment(
+            cmd,
+            &plant_record,
+            &spec.controller_params,
+        ));
         for a in &plant_params {
             if let Some(c) = wiring
                 .connections
@@ -418,6 +435,7 @@ impl LoadedSystem {
             plant_path: spec.plant.clone(),
             controller_path: spec.controller.clone(),
             options,
+            plant_record,
         })
     }
 
@@ -600,6 +618,17 @@ impl System {
 
     /// Reset (unless fresh), write the parameters, initialise both instances. Returns (run_kind, iteration).
     fn start(&mut self, feed: &ReferenceFeed, setup: &ControllerSetup) -> Result<(i32, i32)> {
+        self.start_until(feed, setup, Some(feed.end_time()))
+    }
+
+    /// [`Self::start`] with the stop time given to both instances (`None`: open-ended, for runs that go on past
+    /// the feed's end, as the charge balance's back-to-back repeats).
+    fn start_until(
+        &mut self,
+        feed: &ReferenceFeed,
+        setup: &ControllerSetup,
+        stop: Option<f64>,
+    ) -> Result<(i32, i32)> {
         let t0 = feed.t0;
         let tp = |s: &Self, e| s.fail(Who::Plant, t0, e);
         let tc = |s: &Self, e| s.fail(Who::Controller, t0, e);
@@ -628,7 +657,6 @@ impl System {
             })
             .and_then(|()| params::apply(&mut self.controller, &w.controller_params))
             .map_err(|e| tc(self, e))?;
-        let stop = Some(feed.end_time());
         self.plant
             .setup_experiment(None, t0, stop)
             .and_then(|()| self.plant.enter_initialization_mode())
