@@ -10,7 +10,7 @@ use hevsim_powertrain::maps::Maps;
 use hevsim_powertrain::params::PlantParams;
 use hevsim_powertrain::plant::{Plant, PlantState};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// More sub-steps than this in one fmi2DoStep is refused (fmi2Discard) rather than left to run for hours.
@@ -18,6 +18,10 @@ const MAX_SUBSTEPS_PER_STEP: f64 = 1e7;
 
 pub struct PlantFmu {
     params: PlantParams,
+    /// The `maps_dir` parameter (empty: `resources`).
+    maps_dir: String,
+    /// The FMU's own resources folder, whose maps are the default.
+    resources: PathBuf,
     maps: Arc<Maps>,
     plant: Plant,
     inputs: Inputs,
@@ -39,6 +43,9 @@ struct Saved {
     built: PlantParams,
     state: PlantState,
     inputs: Inputs,
+    /// The `maps_dir` parameter (empty: the FMU's resources).
+    #[serde(default)]
+    maps_dir: String,
 }
 
 fn resources(ctx: &InstantiateContext) -> Result<&Path, String> {
@@ -58,6 +65,21 @@ fn new_plant(params: PlantParams, maps: Arc<Maps>) -> Result<Plant, String> {
     Ok(plant)
 }
 
+/// The maps of `maps_dir` (empty: the FMU's `resources`), parsed once per folder and process; the error names the
+/// file and line that cannot be used.
+fn load_maps(maps_dir: &str, resources: &Path) -> Result<Arc<Maps>, String> {
+    if maps_dir.is_empty() {
+        Maps::cached_from_dir(resources).map_err(|e| format!("cannot load the component maps: {e}"))
+    } else {
+        let dir = Path::new(maps_dir);
+        if !dir.is_dir() {
+            return Err(format!("maps_dir {maps_dir:?} is not a folder"));
+        }
+        Maps::cached_from_dir(dir)
+            .map_err(|e| format!("maps_dir {maps_dir:?}: cannot load the component maps: {e}"))
+    }
+}
+
 impl PlantFmu {
     fn rebuild(&mut self) -> Result<(), String> {
         self.plant = new_plant(self.params.clone(), self.maps.clone())?;
@@ -71,8 +93,8 @@ impl Model for PlantFmu {
     }
 
     fn instantiate(ctx: &InstantiateContext, _log: &Logger) -> Result<Self, String> {
-        let maps = Maps::cached_from_dir(resources(ctx)?)
-            .map_err(|e| format!("cannot load the component maps: {e}"))?;
+        let resources = resources(ctx)?.to_path_buf();
+        let maps = load_maps("", &resources)?;
         let mut params = PlantParams::default();
         // The variable table's start values are the FMU's defaults.
         for v in plant::DESCRIPTION
@@ -85,6 +107,8 @@ impl Model for PlantFmu {
         let plant = new_plant(params.clone(), maps.clone())?;
         Ok(PlantFmu {
             params,
+            maps_dir: String::new(),
+            resources,
             maps,
             plant,
             inputs: Inputs {
@@ -149,10 +173,16 @@ impl Model for PlantFmu {
     }
 
     fn get_string(&self, r: u32) -> String {
-        pt::get_string(&self.params, r).unwrap_or("").to_owned()
+        match r {
+            vr::MAPS_DIR => self.maps_dir.clone(),
+            _ => pt::get_string(&self.params, r).unwrap_or("").to_owned(),
+        }
     }
 
     fn check_string(&self, r: u32, v: &str) -> Result<(), String> {
+        if r == vr::MAPS_DIR {
+            return load_maps(v, &self.resources).map(|_| ());
+        }
         match pt::set_string(&mut self.params.clone(), r, v) {
             Some(result) => result,
             None => Err(format!("String value reference {r} is not settable")),
@@ -160,6 +190,12 @@ impl Model for PlantFmu {
     }
 
     fn set_string(&mut self, r: u32, v: &str) -> Result<(), String> {
+        if r == vr::MAPS_DIR {
+            self.maps = load_maps(v, &self.resources)?;
+            self.maps_dir = v.to_owned();
+            let _ = self.rebuild();
+            return Ok(());
+        }
         pt::set_string(&mut self.params, r, v)
             .ok_or(format!("String value reference {r} is not settable"))??;
         let _ = self.rebuild();
@@ -185,13 +221,18 @@ impl Model for PlantFmu {
     fn exit_initialization(&mut self, _start_time: f64, log: &Logger) -> Result<(), String> {
         self.rebuild()?;
         log.event(&format!(
-            "plant ready: mass {} kg, soc_init {}, substep {} s, split {}, arbitration {}, em_no_load_loss {}",
+            "plant ready: mass {} kg, soc_init {}, substep {} s, split {}, arbitration {}, em_no_load_loss {}, maps {}",
             self.params.mass,
             self.params.soc_init,
             self.params.substep,
             self.params.split.as_str(),
             self.params.arbitration.as_str(),
-            self.params.em_no_load_loss.as_str()
+            self.params.em_no_load_loss.as_str(),
+            if self.maps_dir.is_empty() {
+                "resources"
+            } else {
+                &self.maps_dir
+            }
         ));
         Ok(())
     }
@@ -215,6 +256,7 @@ impl Model for PlantFmu {
             built: self.plant.params().clone(),
             state: self.plant.state(),
             inputs: self.inputs,
+            maps_dir: self.maps_dir.clone(),
         };
         serde_json::to_vec(&saved).map_err(|e| format!("cannot save the plant state: {e}"))
     }
@@ -223,9 +265,12 @@ impl Model for PlantFmu {
     fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
         let saved: Saved =
             serde_json::from_slice(bytes).map_err(|e| format!("not a HevPlant state: {e}"))?;
-        let mut plant = new_plant(saved.built, self.maps.clone())?;
+        let maps = load_maps(&saved.maps_dir, &self.resources)?;
+        let mut plant = new_plant(saved.built, maps.clone())?;
         plant.set_state(saved.state);
         self.plant = plant;
+        self.maps = maps;
+        self.maps_dir = saved.maps_dir;
         self.params = saved.params;
         self.inputs = saved.inputs;
         Ok(())
@@ -237,6 +282,8 @@ fn apply_start(p: &mut PlantParams, v: &Var) -> Result<(), String> {
     let ok = match v.start {
         Start::Real(x) => plant::set_real_param(p, v.vr, x).is_some(),
         Start::Integer(x) => pt::set_integer(p, v.vr, x).is_some(),
+        // maps_dir starts empty: the FMU's resources, loaded by instantiate.
+        Start::String(s) if v.vr == vr::MAPS_DIR => s.is_empty(),
         Start::String(s) => pt::set_string(p, v.vr, s)
             .map(|r| r.is_ok())
             .unwrap_or(false),

@@ -47,6 +47,8 @@ variables! {
             .desc("Driver derivative gain (pedal per m/s2 of speed-error rate); 0 = PI"),
         SUBSTEP = 212 => Var::real("substep").parameter().unit("s").start_real(DEFAULT.substep).range(1e-4, 1.0)
             .desc("Fixed integration sub-step inside a communication step"),
+        MAPS_DIR = 213 => Var::string("maps_dir").parameter().start_string("")
+            .desc("Folder with the component maps (the file names of resources/); empty = the FMU's own resources"),
     }
 }
 

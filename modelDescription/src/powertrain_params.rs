@@ -40,6 +40,9 @@ variables! {
             .desc("Battery strings in parallel (paper Table 1)"),
         CELL_CAPACITY = 116 => Var::real("cell_capacity").parameter().unit("A.h").start_real(DEFAULT.cell_capacity).range(0.01, 1000.0)
             .desc("Cell capacity (paper Table 1)"),
+        BATTERY_RESISTANCE_SCALE = 130 => Var::real("battery_resistance_scale").parameter().start_real(DEFAULT.battery_resistance_scale)
+            .range(hevsim_powertrain::params::BATTERY_RESISTANCE_SCALE_RANGE.0, hevsim_powertrain::params::BATTERY_RESISTANCE_SCALE_RANGE.1)
+            .desc("Factor on the cell resistance map, charge and discharge: internal-resistance growth of an aged pack (ours; 1 = the map)"),
         BATTERY_CURRENT_MAX = 117 => Var::real("battery_current_max").parameter().unit("A").start_real(DEFAULT.battery_current_max).range(0.0, 1e5)
             .desc("Battery current limit, charge and discharge"),
         SOC_MIN = 118 => Var::real("soc_min").parameter().start_real(DEFAULT.soc_min).range(0.0, 1.0).desc("Lower end of the SOC window"),
@@ -71,6 +74,7 @@ fn field_mut(p: &mut PlantParams, r: u32) -> Option<&mut f64> {
         vr::EM_REDUCTION_RATIO => &mut p.em_reduction_ratio,
         vr::EM_MECH_EFFICIENCY => &mut p.em_mech_efficiency,
         vr::CELL_CAPACITY => &mut p.cell_capacity,
+        vr::BATTERY_RESISTANCE_SCALE => &mut p.battery_resistance_scale,
         vr::BATTERY_CURRENT_MAX => &mut p.battery_current_max,
         vr::SOC_MIN => &mut p.soc_min,
         vr::SOC_MAX => &mut p.soc_max,

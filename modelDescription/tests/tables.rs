@@ -59,7 +59,8 @@ fn public_names_are_present() {
     }
 }
 
-/// Every plant parameter is bound to a field, and its start value is the physics crate's default.
+/// Every plant parameter is bound to a field, and its start value is the physics crate's default (`maps_dir`, a
+/// folder rather than a physical value, is the FMU's own and starts empty: its resources).
 #[test]
 fn plant_parameter_starts_equal_the_physics_defaults() {
     let d = PlantParams::default();
@@ -87,6 +88,7 @@ fn plant_parameter_starts_equal_the_physics_defaults() {
                 );
             }
             Start::Integer(x) => assert_eq!(pt::get_integer(&d, v.vr), Some(x), "{}", v.name),
+            Start::String(x) if v.vr == plant::vr::MAPS_DIR => assert_eq!(x, ""),
             Start::String(x) => assert_eq!(pt::get_string(&d, v.vr), Some(x), "{}", v.name),
             _ => panic!("{} has no start", v.name),
         }

@@ -23,7 +23,7 @@ pub struct Battery {
     pub current_max: f64,
     pub soc_min: f64,
     pub soc_max: f64,
-    /// Cell-to-pack resistance factor `cells_series / cells_parallel`.
+    /// Cell-to-pack resistance factor `cells_series / cells_parallel`, times `battery_resistance_scale`.
     resistance_factor: f64,
 }
 
@@ -57,7 +57,8 @@ impl Battery {
             current_max: p.battery_current_max,
             soc_min: p.soc_min,
             soc_max: p.soc_max,
-            resistance_factor: p.cells_series as f64 / p.cells_parallel as f64,
+            resistance_factor: p.cells_series as f64 / p.cells_parallel as f64
+                * p.battery_resistance_scale,
         }
     }
 

@@ -435,6 +435,15 @@ struct Csv<'a> {
 
 impl<'a> Csv<'a> {
     fn read(file: &'a str, text: &str) -> Result<Csv<'a>, MapError> {
+        // The csv crate numbers the records of a CRLF file one line early: read it as LF, so errors name the right
+        // line.
+        let lf;
+        let text = if text.contains('\r') {
+            lf = text.replace("\r\n", "\n");
+            lf.as_str()
+        } else {
+            text
+        };
         let mut rdr = csv::ReaderBuilder::new()
             .has_headers(true)
             .trim(csv::Trim::All)

@@ -149,6 +149,10 @@ pub struct PlantParams {
     pub cells_parallel: u32,
     /// Ah per cell (Table 1: 6.5).
     pub cell_capacity: f64,
+    /// Factor on the cell resistance map, charge and discharge (default 1): an aged pack's internal-resistance
+    /// growth (capacity fade is `cell_capacity`). Files written before it existed read as 1.
+    #[serde(default = "unit_scale")]
+    pub battery_resistance_scale: f64,
     /// A, pack current limit in both directions. Default 200 A (about 31 C for 6.5 Ah, a usual pulse rating of HEV
     /// power cells): about 110 kW of discharge at mid SOC, below the pack's matched-load 126 kW, so the Rint
     /// quadratic always has a solution and the terminal voltage stays above 65 % of OCV.
@@ -176,6 +180,14 @@ pub struct PlantParams {
     /// s, fixed integration sub-step inside a communication step (0.1).
     pub substep: f64,
 }
+
+fn unit_scale() -> f64 {
+    1.0
+}
+
+/// The range `battery_resistance_scale` accepts: from a pack of better cells (half the resistance) to one at ten
+/// times its resistance, far past the end of life (usually taken as 1.5 to 2 times the new cell's).
+pub const BATTERY_RESISTANCE_SCALE_RANGE: (f64, f64) = (0.5, 10.0);
 
 impl Default for PlantParams {
     fn default() -> Self {
@@ -209,6 +221,7 @@ impl PlantParams {
         cells_series: 250,
         cells_parallel: 1,
         cell_capacity: 6.5,
+        battery_resistance_scale: 1.0,
         battery_current_max: 200.0,
         soc_min: 0.3,
         soc_max: 0.9,
@@ -354,6 +367,14 @@ impl PlantParams {
         positive("fuel_lhv", self.fuel_lhv)?;
         positive("em_reduction_ratio", self.em_reduction_ratio)?;
         efficiency("em_mech_efficiency", self.em_mech_efficiency)?;
+        let (lo, hi) = BATTERY_RESISTANCE_SCALE_RANGE;
+        if !(self.battery_resistance_scale >= lo && self.battery_resistance_scale <= hi) {
+            return Err(err(
+                "battery_resistance_scale",
+                self.battery_resistance_scale,
+                format!("must be in [{lo}, {hi}]"),
+            ));
+        }
         if self.cells_series == 0 {
             return Err(err("cells_series", self.cells_series, "must be >= 1"));
         }
@@ -419,6 +440,14 @@ mod tests {
             (|p| p.cells_series = 0, "`cells_series` = 0"),
             (|p| p.gear_ratios[2] = 2.0, "`gear_ratios`"),
             (|p| p.driver_kp = -0.1, "`driver_kp` = -0.1"),
+            (
+                |p| p.battery_resistance_scale = -1.0,
+                "`battery_resistance_scale` = -1",
+            ),
+            (
+                |p| p.battery_resistance_scale = f64::NAN,
+                "`battery_resistance_scale` = NaN",
+            ),
         ];
         for (mutate, expect) in cases {
             let mut p = PlantParams::default();

@@ -43,6 +43,18 @@ pub struct SystemArgs {
     /// Set a parameter before initialisation: plant.NAME=VALUE or controller.NAME=VALUE. Repeatable.
     #[arg(long = "set", value_name = "FMU.NAME=VALUE")]
     pub set: Vec<String>,
+    /// The quasi-static model of the plant, for the DP bound, its replay and the SOC correction: a maps folder (the
+    /// file names of data/maps; the default vehicle's constants) or a TOML file (`maps = "DIR"` and a [params]
+    /// table of plant parameters). Needed for a plant that is not our HevPlant; our HevPlant is modelled with its
+    /// own parameters and maps (its maps_dir, else its FMU's resources) unless this names another model
+    #[arg(long, value_name = "DIR_OR_FILE")]
+    pub plant_model: Option<PathBuf>,
+    /// What our controller is told of the plant: nominal (its own constants and maps; only the plant's modelling
+    /// modes split, arbitration, em_no_load_loss, shift_logic are copied from plant.NAME settings) or plant (every
+    /// powertrain constant of the plant and its maps folder: the controller given the true model).
+    /// --set controller.NAME=VALUE still wins [default: nominal, or the system file's controller_model]
+    #[arg(long, value_name = "nominal|plant")]
+    pub controller_model: Option<crate::system::plant_model::ControllerModel>,
     /// Print every FMU log message (by default only warnings; errors are quoted in the error message)
     #[arg(long)]
     pub verbose: bool,
@@ -59,6 +71,7 @@ impl SystemArgs {
         let mut plant_params = Vec::new();
         let mut controller_params = Vec::new();
         let (mut plant, mut controller) = (None, None);
+        let (mut plant_model, mut controller_model) = (None, None);
         if let Some(p) = self.system.as_ref().filter(|p| is_ssd(p)) {
             let sys = crate::system::ssp::read(p)?;
             mapping = sys.mapping;
@@ -70,6 +83,8 @@ impl SystemArgs {
             controller_params = SystemFile::parameters(&f.controller_parameters);
             plant = f.plant.clone();
             controller = f.controller.clone();
+            plant_model = f.plant_model.clone();
+            controller_model = f.controller_model;
         }
         for m in &self.map {
             mapping.add_flag(m)?;
@@ -92,6 +107,11 @@ impl SystemArgs {
             mapping,
             plant_params,
             controller_params,
+            plant_model: self.plant_model.clone().or(plant_model),
+            controller_model: self
+                .controller_model
+                .or(controller_model)
+                .unwrap_or_default(),
             verbose: self.verbose,
         })
     }
@@ -277,16 +297,21 @@ pub fn run_once_balanced(
 /// energy the master integrated.
 pub fn corrected_economy(sys: &LoadedSystem, m: &Metrics) -> hevsim_optimal::economy::FuelEconomy {
     use hevsim_optimal::economy::{FuelEconomy, DEFAULT_EQUIVALENCE_EFFICIENCY as ETA};
-    let pt = sys.plant_model();
-    if sys.plant.description().model_name == "HevPlant" {
-        FuelEconomy::from_soc(&pt, m.fuel_g, m.distance_m, m.soc_initial, m.soc_final, ETA)
+    let model = sys.plant_model();
+    if let (Ok(pt), true) = (&model, sys.plant.description().model_name == "HevPlant") {
+        FuelEconomy::from_soc(pt, m.fuel_g, m.distance_m, m.soc_initial, m.soc_final, ETA)
     } else {
+        // The fuel's heating value: the named model's, else the default vehicle's.
+        let fuel_lhv = model.map_or(
+            hevsim_powertrain::params::PlantParams::DEFAULT.fuel_lhv,
+            |pt| pt.params.fuel_lhv,
+        );
         let nec = if m.battery_energy_net_j.is_finite() {
             m.battery_energy_net_j
         } else {
             0.0
         };
-        FuelEconomy::new(m.fuel_g, m.distance_m, nec, pt.params.fuel_lhv, ETA)
+        FuelEconomy::new(m.fuel_g, m.distance_m, nec, fuel_lhv, ETA)
     }
 }
 

@@ -7,6 +7,7 @@ use super::economy_of;
 use crate::error::{Error, Result};
 use crate::system::metrics::Metrics;
 use crate::system::reference::{self, ReferenceFeed};
+use crate::system::signals::{idx, SIGNALS};
 use crate::system::{LoadedSystem, STEP};
 use hevsim_control::PowertrainModel;
 use hevsim_optimal::dp::{self, DpOptions};
@@ -22,25 +23,21 @@ pub fn dp_bound(
     soc_points: usize,
     out: &Path,
 ) -> Result<DpResult> {
-    let pt = sys.plant_model();
+    let model = sys
+        .plant_model()
+        .map_err(|e| e.context(format!("the DP bound on {cycle}")))?;
+    let pt: &Powertrain = &model;
     let c = reference::load_cycle(cycle)?;
     let opts = DpOptions {
         soc_points,
         ..DpOptions::default()
     };
-    let sol = dp::solve(&pt, &c, &opts).map_err(|e| Error::new(format!("DP on {cycle}: {e}")))?;
+    let sol = dp::solve(pt, &c, &opts).map_err(|e| Error::new(format!("DP on {cycle}: {e}")))?;
     crate::paths::output_dir(out)?;
     sol.write_csv(out)
         .map_err(|e| Error::new(format!("{}: {e}", out.display())))?;
     let e = &sol.economy;
-    let model = Economy::from_fuel(
-        &pt,
-        e.fuel_g,
-        e.distance_m,
-        sol.soc_init,
-        sol.soc_final,
-        1.0,
-    );
+    let model = Economy::from_fuel(pt, e.fuel_g, e.distance_m, sol.soc_init, sol.soc_final, 1.0);
     // The DP drives the cycle's speed exactly.
     let model = Economy {
         trace_followed: Some(true),
@@ -48,7 +45,12 @@ pub fn dp_bound(
         longest_excursion_s: Some(0.0),
         ..model
     };
+    // Without the plant's gear (a plant that is not ours may not report it) the replay is the EM torque sequence.
+    let has_gear = sys.wiring.plant.get(idx::GEAR).is_some();
     let m = match pt.params.arbitration {
+        _ if !has_gear => {
+            replay_schedule(sys, cycle, &Replay::EmTorque(&sol.em_torque_schedule()))?
+        }
         Arbitration::Follow => {
             replay_schedule(sys, cycle, &Replay::EmTorque(&sol.em_torque_schedule()))?
         }
@@ -56,7 +58,7 @@ pub fn dp_bound(
             sys,
             cycle,
             &Replay::EngineTorque {
-                model: &pt,
+                model: pt,
                 engine_torque: &sol.engine_torque_nm,
             },
         )?,
@@ -64,7 +66,7 @@ pub fn dp_bound(
     Ok(DpResult {
         cycle: cycle.into(),
         model,
-        replay: economy_of(&pt, &m),
+        replay: economy_of(pt, &m),
         solve_seconds: sol.solve_time_s,
         soc_points,
     })
@@ -115,23 +117,47 @@ impl Replay<'_> {
 pub fn replay_schedule(sys: &LoadedSystem, cycle: &str, replay: &Replay) -> Result<Metrics> {
     let c = reference::load_cycle(cycle)?;
     let feed = ReferenceFeed::new(&c, STEP)?;
-    let md = sys.plant.description();
-    let vr = |name: &str| {
-        md.variable(name).map(|v| v.value_reference).ok_or_else(|| {
+    // The plant's variables through the system's connections (our plant: our names, no scaling).
+    let conn = |signal: usize| {
+        sys.wiring.plant.get(signal).ok_or_else(|| {
             Error::new(format!(
-                "plant FMU has no variable {name:?} (the DP replay needs our plant)"
+                "the DP replay needs the plant's {} connected (--map {}=THEIRS)",
+                SIGNALS[signal].name, SIGNALS[signal].name
             ))
         })
     };
-    let (v_ref, v_em) = (vr("speed_ref")?, vr("em_torque_cmd")?);
-    let outs = [
-        vr("vehicle_speed")?,
-        vr("soc")?,
-        vr("fuel_mass")?,
-        vr("distance")?,
-        vr("torque_demand")?,
+    let (c_ref, c_em) = (conn(idx::SPEED_REF)?, conn(idx::EM_TORQUE_CMD)?);
+    let (v_ref, v_em) = (c_ref.vr, c_em.vr);
+    let out_conns = [
+        conn(idx::VEHICLE_SPEED)?,
+        conn(idx::SOC)?,
+        conn(idx::FUEL_MASS)?,
+        conn(idx::DISTANCE)?,
+        conn(idx::TORQUE_DEMAND)?,
     ];
-    let v_gear = vr("gear")?;
+    let outs = out_conns.map(|c| c.vr);
+    let ours = |o: &mut [f64; 5]| {
+        for (x, c) in o.iter_mut().zip(&out_conns) {
+            if !c.scale.is_identity() {
+                *x = c.scale.invert(*x);
+            }
+        }
+    };
+    let input = |c: &crate::system::mapping::Connection, x: f64| {
+        if c.scale.is_identity() {
+            x
+        } else {
+            c.scale.apply(x)
+        }
+    };
+    let v_gear = match (replay, sys.wiring.plant.get(idx::GEAR)) {
+        (_, Some(c)) => Some(c.vr),
+        (Replay::EmTorque(_), None) => None,
+        (Replay::EngineTorque { .. }, None) => {
+            conn(idx::GEAR)?;
+            None
+        }
+    };
     let fmi = |e: crate::fmi::FmiError| Error::from(e).context("DP replay through the plant FMU");
     let mut p = sys.plant.instantiate("plant-dp-replay").map_err(fmi)?;
     sys.apply_plant_params(&mut p).map_err(fmi)?;
@@ -142,7 +168,10 @@ pub fn replay_schedule(sys: &LoadedSystem, cycle: &str, replay: &Replay) -> Resu
     let mut o = [0.0; 5];
     let mut gear = [1];
     p.get_real(&outs, &mut o).map_err(fmi)?;
-    p.get_integer(&[v_gear], &mut gear).map_err(fmi)?;
+    ours(&mut o);
+    if let Some(g) = v_gear {
+        p.get_integer(&[g], &mut gear).map_err(fmi)?;
+    }
     let soc0 = o[1];
     let (mut within, mut max_err) = (1usize, 0.0f64);
     let mut time = Vec::with_capacity(feed.steps + 1);
@@ -155,16 +184,22 @@ pub fn replay_schedule(sys: &LoadedSystem, cycle: &str, replay: &Replay) -> Resu
         let (v, slope) = feed.input(k, sys.wiring.feeding);
         p.set_real(
             &[v_ref, v_em],
-            &[v, replay.command(k, o[4], gear[0] as f64)],
+            &[
+                input(c_ref, v),
+                input(c_em, replay.command(k, o[4], gear[0] as f64)),
+            ],
         )
         .map_err(fmi)?;
         if sys.wiring.feeding == reference::Feeding::InputDerivatives {
-            p.set_real_input_derivatives(&[v_ref], &[1], &[slope])
+            p.set_real_input_derivatives(&[v_ref], &[1], &[c_ref.scale.factor * slope])
                 .map_err(fmi)?;
         }
         p.do_step(feed.time(k), STEP).map_err(fmi)?;
         p.get_real(&outs, &mut o).map_err(fmi)?;
-        p.get_integer(&[v_gear], &mut gear).map_err(fmi)?;
+        ours(&mut o);
+        if let Some(g) = v_gear {
+            p.get_integer(&[g], &mut gear).map_err(fmi)?;
+        }
         let err = (o[0] - feed.at_point[k + 1]).abs();
         time.push(feed.time(k + 1));
         target.push(feed.at_point[k + 1]);

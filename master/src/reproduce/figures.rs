@@ -8,7 +8,6 @@ use crate::commands::{run_once, RunRequest, SystemArgs};
 use crate::error::{Error, Result};
 use crate::system::ControllerSetup;
 use hevsim_control::{persist, LearningState, QConfig, WarmStart};
-use hevsim_powertrain::maps::Maps;
 use hevsim_report::learning_stats::{smoothing_window, RunSet};
 use hevsim_report::qtable_figures::q_value_maps;
 use hevsim_report::results::{model, Results, CYCLES, WARM_STARTS};
@@ -67,7 +66,7 @@ pub fn all(r: &Results, system: &SystemArgs, out: &Path) -> Result<Vec<Figure>> 
                 let ts = read_csv(&run.join("timeseries.csv")).map_err(err)?;
                 operating_point_figures(
                     &ts,
-                    &Maps::embedded_arc(),
+                    &sys.plant_model()?.maps,
                     model(&r.plant).params.fuel_lhv,
                     &format!("{config}_{ws}_{when}"),
                     &format!("{config}, {ws} start, {when}"),

@@ -155,7 +155,7 @@ fn evaluate(
         },
         true,
     )?;
-    let e = economy_of(&sys.plant_model(), &s.metrics).with_balance(s.charge_balanced.as_ref());
+    let e = economy_of(&*sys.plant_model()?, &s.metrics).with_balance(s.charge_balanced.as_ref());
     Ok((s, e))
 }
 

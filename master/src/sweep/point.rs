@@ -142,7 +142,7 @@ pub fn run(sweep: &Sweep, p: &Point, system: &SystemArgs, out: &Path) -> Result<
         .map_err(context)?;
         train_cpu = seed_cpu.into_inner().unwrap_or_else(|p| p.into_inner());
         let rows = curve::read(&cfg.out.join("learning_curve.csv"))?;
-        let pt = sys.plant_model();
+        let pt = sys.plant_model().map_err(context)?;
         let corrected: Vec<f64> = rows
             .iter()
             .map(|r| {

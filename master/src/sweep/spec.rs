@@ -16,6 +16,10 @@
 //! "controller.epsilon" = [0.1, 0.2]
 //! seed = [1, 2]
 //!
+//! [variants]                  # optional: the axis `variant`, named sets of settings (e.g. plants)
+//! nominal = {}
+//! aged_pack = { "plant.cell_capacity" = 4.0, "plant.battery_resistance_scale" = 1.5 }
+//!
 //! [sample]                    # optional: a seeded random sample instead of the grid
 //! points = 8
 //! seed = 7
@@ -25,6 +29,10 @@
 //! of either FMU (`plant.NAME`, `controller.NAME`). The evaluation cycles are a list of the base, not an axis:
 //! every point is evaluated on each of them, so the economy per evaluation cycle is a column of the results, which
 //! keeps every row of `results.csv` comparable with every other.
+//!
+//! `[variants]` is one more axis, `variant`, whose values are the variants' names: a point of a variant gets its
+//! settings (`plant.NAME`, `controller.NAME`), so that a variant may change several parameters together (an aged
+//! pack: capacity and resistance).
 //!
 //! A grid is every combination of the axes' values. A sample draws `points` settings: a list axis draws one of its
 //! values, a range axis (`{ min = .., max = .., log = true }`, only in a sample) a value uniformly (in log space
@@ -148,7 +156,12 @@ struct SweepFile {
     axes: BTreeMap<String, AxisFile>,
     #[serde(default)]
     sample: Option<SampleFile>,
+    #[serde(default)]
+    variants: BTreeMap<String, BTreeMap<String, Scalar>>,
 }
+
+/// The axis of `[variants]`.
+pub const VARIANT_AXIS: &str = "variant";
 
 /// Every setting of one point: the base with the point's axis values applied.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -463,6 +476,21 @@ fn build(file: &Path, f: SweepFile, extra_set: &[String]) -> Result<Sweep> {
         axes.push((name, axis));
     }
 
+    if !f.variants.is_empty() {
+        let mut names = Vec::new();
+        for (v, sets) in &f.variants {
+            for k in sets.keys() {
+                if !(k.starts_with("plant.") || k.starts_with("controller.")) {
+                    bail!("variants.{v}.{k}: name the FMU, as plant.{k} or controller.{k}");
+                }
+                if b.set.contains_key(k) || axes.iter().any(|(a, _)| a == k) {
+                    bail!("variants.{v}.{k}: {k} is also in base.set or an axis: keep one");
+                }
+            }
+            names.push(v.clone());
+        }
+        axes.push((VARIANT_AXIS.to_string(), Axis::Values(names)));
+    }
     let combos: Vec<Vec<(String, String)>> = match &f.sample {
         None => grid(&axes),
         Some(s) => sample(&axes, s)?,
@@ -476,6 +504,11 @@ fn build(file: &Path, f: SweepFile, extra_set: &[String]) -> Result<Sweep> {
                 "warm_start" => st.warm_start = v.clone(),
                 "learning_config" => st.learning_config = v.clone(),
                 "cycle" => st.cycle = v.clone(),
+                VARIANT_AXIS => {
+                    for (name, value) in &f.variants[v] {
+                        st.set.push(format!("{name}={}", value.text()));
+                    }
+                }
                 "seed" => {
                     st.seed = v
                         .parse()
@@ -633,6 +666,43 @@ mod tests {
             let eps: f64 = pair[0].values[0].1.parse().unwrap();
             assert!((0.01..=0.5).contains(&eps), "{eps}");
         }
+    }
+
+    #[test]
+    fn a_variant_sets_its_settings_together() {
+        let s = read(
+            "[base]\niterations = 20\n[axes]\nseed = [1, 2]\n[variants]\nnominal = {}\n\
+             aged = { \"plant.cell_capacity\" = 4.0, \"plant.battery_resistance_scale\" = 1.5 }\n",
+        )
+        .unwrap();
+        assert_eq!(s.axes, ["seed", VARIANT_AXIS]);
+        assert_eq!(s.points.len(), 4);
+        let aged: Vec<&Point> = s
+            .points
+            .iter()
+            .filter(|p| p.values.contains(&(VARIANT_AXIS.into(), "aged".into())))
+            .collect();
+        assert_eq!(aged.len(), 2);
+        assert_eq!(
+            aged[0].settings.set,
+            [
+                "plant.battery_resistance_scale=1.5",
+                "plant.cell_capacity=4.0"
+            ]
+        );
+        let e = read("[base]\n[variants]\nv = { mass = 1.0 }\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("variants.v.mass") && e.contains("plant.mass"),
+            "{e}"
+        );
+        let e = read(
+            "[base]\nset = { \"plant.mass\" = 1.0 }\n[variants]\nv = { \"plant.mass\" = 2.0 }\n",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("plant.mass") && e.contains("keep one"), "{e}");
     }
 
     #[test]

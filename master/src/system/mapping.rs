@@ -153,6 +153,12 @@ pub struct SystemFile {
     pub plant_parameters: BTreeMap<String, serde_json::Value>,
     #[serde(default)]
     pub controller_parameters: BTreeMap<String, serde_json::Value>,
+    /// `--plant-model` (relative to the file's folder).
+    #[serde(default)]
+    pub plant_model: Option<PathBuf>,
+    /// `--controller-model`.
+    #[serde(default)]
+    pub controller_model: Option<crate::system::plant_model::ControllerModel>,
 }
 
 impl SystemFile {
@@ -167,7 +173,10 @@ impl SystemFile {
             ))
         })?;
         let base = path.parent().unwrap_or(Path::new("."));
-        for p in [&mut f.plant, &mut f.controller].into_iter().flatten() {
+        for p in [&mut f.plant, &mut f.controller, &mut f.plant_model]
+            .into_iter()
+            .flatten()
+        {
             if p.is_relative() {
                 *p = base.join(&*p);
             }

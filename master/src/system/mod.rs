@@ -27,6 +27,7 @@ pub mod charge_balance;
 pub mod mapping;
 pub mod metrics;
 pub mod params;
+pub mod plant_model;
 pub mod recorder;
 pub mod reference;
 pub mod signals;
@@ -43,7 +44,6 @@ use crate::fmi::{
     Causality, FmiError, Fmu, FmuInstance, InstanceOptions, LogMessage, LogSink,
     ParsedModelDescription, ScalarType, Status,
 };
-use hevsim_powertrain::maps::Maps;
 use hevsim_powertrain::params::PlantParams;
 use hevsim_powertrain::powertrain::Powertrain;
 use mapping::{Mapping, PlantWiring};
@@ -86,6 +86,11 @@ pub struct SystemSpec {
     /// `(name, value)` for the plant, by the plant's own names.
     pub plant_params: Vec<(String, String)>,
     pub controller_params: Vec<(String, String)>,
+    /// The quasi-static model of the plant the user names (`--plant-model`): a maps folder or a TOML model file
+    /// ([`plant_model::read_model`]); needed for the DP and the SOC correction of a plant that is not ours.
+    pub plant_model: Option<PathBuf>,
+    /// What our controller is told of our plant.
+    pub controller_model: plant_model::ControllerModel,
     /// Switch the FMUs' logging on and print every message.
     pub verbose: bool,
 }
@@ -210,6 +215,84 @@ pub struct LoadedSystem {
     plant_path: PathBuf,
     controller_path: PathBuf,
     options: InstanceOptions,
+    /// The quasi-static model of the plant, or why there is none.
+    model: std::result::Result<ResolvedModel, String>,
+}
+
+/// The quasi-static model of the plant and the folder its maps come from.
+#[derive(Debug, Clone)]
+pub struct ResolvedModel {
+    pub model: Arc<Powertrain>,
+    pub maps_dir: PathBuf,
+    /// Where the model comes from, for the user: the plant's own resources, its maps_dir, or --plant-model.
+    pub origin: String,
+}
+
+/// Every powertrain constant (the parameters both our FMUs have) of `p`, as `--set` text: the controller given the
+/// true model.
+fn powertrain_constants(p: &PlantParams) -> Vec<(String, String)> {
+    use hevsim_model_description::powertrain_params::{self as pt, POWERTRAIN_PARAMETERS};
+    POWERTRAIN_PARAMETERS
+        .iter()
+        .filter_map(|v| {
+            let text = pt::get_real(p, v.vr)
+                .map(|x| format!("{x:?}"))
+                .or_else(|| pt::get_integer(p, v.vr).map(|i| i.to_string()))
+                .or_else(|| pt::get_string(p, v.vr).map(str::to_string))?;
+            Some((v.name.to_string(), text))
+        })
+        .collect()
+}
+
+/// The model of the plant of `spec` ([`plant_model`]): `Err(why)` when there is none (another plant and no
+/// `--plant-model`); an error of the whole load when the named maps or model cannot be used.
+fn plant_model_of(
+    spec: &SystemSpec,
+    plant: &Fmu,
+    assignments: &[Assignment],
+) -> Result<std::result::Result<ResolvedModel, String>> {
+    let pmd = plant.description();
+    if let Some(path) = &spec.plant_model {
+        let (params, dir) = plant_model::read_model(path)?;
+        let origin = format!("--plant-model {}", path.display());
+        let model = plant_model::build(params, &dir, &origin)?;
+        return Ok(Ok(ResolvedModel {
+            model,
+            maps_dir: dir,
+            origin,
+        }));
+    }
+    let Some(params) = our_plant_params(pmd, assignments) else {
+        return Ok(Err(format!(
+            "plant FMU {} is model {:?}, not our HevPlant: hevsim has no quasi-static model of it (its vehicle, maps              and pack are unknown); name one with --plant-model DIR_OR_FILE (a maps folder, or a TOML file with              `maps = \"DIR\"` and a [params] table of plant parameters)",
+            spec.plant.display(),
+            pmd.model_name
+        )));
+    };
+    let maps_dir = assignments.iter().rev().find_map(|a| match &a.value {
+        Value::String(s) if a.name == "maps_dir" && !s.is_empty() => Some(PathBuf::from(s)),
+        _ => None,
+    });
+    let (dir, origin) = match maps_dir {
+        Some(d) => {
+            let o = format!("plant parameter maps_dir = {}", d.display());
+            (d, o)
+        }
+        None => {
+            let d = plant.extracted_dir().join("resources");
+            let o = format!(
+                "the maps in the resources of plant FMU {}",
+                spec.plant.display()
+            );
+            (d, o)
+        }
+    };
+    let model = plant_model::build(params, &dir, &origin)?;
+    Ok(Ok(ResolvedModel {
+        model,
+        maps_dir: dir,
+        origin,
+    }))
 }
 
 /// Logging always on (an FMU's own explanation of an error then reaches the error message, which quotes its last
@@ -342,22 +425,42 @@ impl LoadedSystem {
                 &format!("controller FMU {controller_name}"),
             )?);
         }
-        // Our controller models our plant with the same powertrain constants (same names): a constant set on the
-        // plant is set on the controller too, unless the controller's own is set, so that ECMS and its kin model the
-        // plant that runs (its arbitration mode, its maps' options, its ratios).
-        if pmd.model_name == "HevPlant" && cmd.model_name == "HevController" {
-            for (n, v) in &spec.plant_params {
-                let set_on_controller = spec.controller_params.iter().any(|(c, _)| c == n);
-                let shared = cmd
-                    .variable(n)
-                    .is_some_and(|var| var.causality == Causality::Parameter);
-                if shared && !set_on_controller {
-                    controller_params.push(params::resolve(
-                        cmd,
-                        n,
-                        v,
-                        &format!("controller FMU {controller_name} (from plant.{n})"),
-                    )?);
+        let ours = pmd.model_name == "HevPlant";
+        let model = plant_model_of(spec, &plant, &plant_params)?;
+        // What our controller is told of the plant (plant_model::ControllerModel): by default the plant's modelling
+        // modes only; with `plant`, every powertrain constant of the plant's model and its maps folder. A constant
+        // set on the controller itself always wins.
+        if cmd.model_name == "HevController" {
+            let set_on_controller = |n: &str| spec.controller_params.iter().any(|(c, _)| c == n);
+            let shared = |n: &str| {
+                cmd.variable(n)
+                    .is_some_and(|var| var.causality == Causality::Parameter)
+            };
+            let mut copy: Vec<(String, String)> = Vec::new();
+            match spec.controller_model {
+                plant_model::ControllerModel::Nominal if ours => {
+                    for (n, v) in &spec.plant_params {
+                        if plant_model::MODE_PARAMETERS.contains(&n.as_str()) {
+                            copy.push((n.clone(), v.clone()));
+                        }
+                    }
+                }
+                plant_model::ControllerModel::Nominal => {}
+                plant_model::ControllerModel::Plant => {
+                    let m = model
+                        .as_ref()
+                        .map_err(|why| Error::new(format!("--controller-model plant: {why}")))?;
+                    copy = powertrain_constants(&m.model.params);
+                    copy.push(("maps_dir".into(), m.maps_dir.display().to_string()));
+                }
+            }
+            for (n, v) in copy {
+                if shared(&n) && !set_on_controller(&n) {
+                    let origin = format!(
+                        "controller FMU {controller_name} ({n} from the plant, --controller-model {})",
+                        spec.controller_model.as_str()
+                    );
+                    controller_params.push(params::resolve(cmd, &n, &v, &origin)?);
                 }
             }
         }
@@ -418,6 +521,7 @@ impl LoadedSystem {
             plant_path: spec.plant.clone(),
             controller_path: spec.controller.clone(),
             options,
+            model,
         })
     }
 
@@ -449,18 +553,30 @@ impl LoadedSystem {
         our_plant_params(self.plant.description(), &self.wiring.plant_params)
     }
 
+    /// The controller's parameter assignments of every run: its own (`--set controller.NAME`, the system file) and
+    /// those copied from the plant as `--controller-model` asks.
+    pub fn controller_assignments(&self) -> &[Assignment] {
+        &self.wiring.controller_params
+    }
+
     /// Writes the plant assignments of this system into a plant instance of its own (before initialisation).
     pub fn apply_plant_params(&self, plant: &mut FmuInstance) -> Result<(), FmiError> {
         params::apply(plant, &self.wiring.plant_params)
     }
 
-    /// The quasi-static powertrain of [`Self::plant_params`] on the shipped maps (our plant's resources); the
-    /// default powertrain for another plant.
-    pub fn plant_model(&self) -> Powertrain {
-        Powertrain::new(
-            self.plant_params().unwrap_or_default(),
-            Maps::embedded_arc(),
-        )
+    /// The quasi-static powertrain of the plant that runs: for our HevPlant its parameters as this system sets
+    /// them on its own maps (its `maps_dir`, else the plant FMU's resources), or the model of `--plant-model`. An
+    /// error saying why for another plant without `--plant-model`.
+    pub fn plant_model(&self) -> Result<Arc<Powertrain>> {
+        self.model
+            .as_ref()
+            .map(|m| m.model.clone())
+            .map_err(|why| Error::new(why.clone()))
+    }
+
+    /// [`Self::plant_model`] with the folder of its maps and where it comes from.
+    pub fn resolved_model(&self) -> std::result::Result<&ResolvedModel, &str> {
+        self.model.as_ref().map_err(String::as_str)
     }
 
     /// One plant and one controller instance. `tag` is appended to the instance names.
