@@ -76,6 +76,19 @@ fn the_bound_of_a_plant_with_other_maps_is_its_own_and_no_causal_controller_beat
         &["--set", &set, "--plant-model", s(&maps)],
     );
     assert_eq!(named, other);
+    // Our plant FMU repacked with those maps in its resources: its own maps are its bound.
+    let repacked = dir.path().join("HevPlant.fmu");
+    rewrite_fmu(&plant_fmu(), &repacked, |name, bytes| {
+        match name.strip_prefix("resources/") {
+            Some(f) if maps.join(f).is_file() => Some(std::fs::read(maps.join(f)).unwrap()),
+            _ => Some(bytes),
+        }
+    });
+    let own = dp_bound(&dir.path().join("dp_repacked"), &["--plant", s(&repacked)]);
+    assert_eq!(
+        own, other,
+        "the repacked plant's bound is that of its resources"
+    );
     for strategy in ["ecms", "aecms", "pecms"] {
         for model in ["nominal", "plant"] {
             let mpg = balanced(
@@ -286,26 +299,45 @@ fn the_controller_keeps_the_nominal_model_unless_told_otherwise() {
         Some(Value::Real(0.95))
     );
 
-    // The FMU run: a plant of lower EM efficiency, with the controller told (plant) or not (nominal).
+    // The FMU run: a plant of lower EM efficiency, with the controller told (plant) or not (nominal); the system
+    // file's controller_model does what the flag does.
     let dir = tempfile::tempdir().unwrap();
-    let fuel = |model: &str| {
-        let out = dir.path().join(model);
-        hevsim_ok(&[
+    let fuel = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut a = vec![
             "simulate",
             "--cycle",
             "udds",
             "--strategy",
             "ecms",
-            "--set",
-            "plant.em_mech_efficiency=0.9",
-            "--controller-model",
-            model,
             "--out",
             s(&out),
-        ]);
+        ];
+        a.extend_from_slice(extra);
+        hevsim_ok(&a);
         read_json(&out.join("summary.json"))["fuel_g"]
             .as_f64()
             .unwrap()
     };
-    assert_ne!(fuel("nominal"), fuel("plant"));
+    let set = ["--set", "plant.em_mech_efficiency=0.9"];
+    let nominal = fuel("nominal", &set);
+    let plant = fuel(
+        "plant",
+        &[&set[..], &["--controller-model", "plant"]].concat(),
+    );
+    assert_ne!(nominal, plant);
+    let file = dir.path().join("system.json");
+    std::fs::write(
+        &file,
+        r#"{"controller_model": "plant", "plant_parameters": {"em_mech_efficiency": 0.9}}"#,
+    )
+    .unwrap();
+    assert_eq!(fuel("file", &["--system", s(&file)]), plant);
+    assert_eq!(
+        fuel(
+            "flag_wins",
+            &["--system", s(&file), "--controller-model", "nominal"]
+        ),
+        nominal
+    );
 }
