@@ -491,10 +491,13 @@ impl LoadedSystem {
         let has_fuel_mass = wiring.get(idx::FUEL_MASS).is_some();
         let has_distance = wiring.get(idx::DISTANCE).is_some();
         let options = instance_options(spec.verbose);
-        // Another plant's vehicle is unknown to the master: its runs are rated with our vehicle's road load (the
-        // ratings are ratios, the road load only weights the cycle's intervals; the EPA tolerance ignores it).
+        // The road load of the plant's model; another plant's vehicle without --plant-model is unknown to the
+        // master: its runs are rated with our vehicle's road load (the ratings are ratios, the road load only weights
+        // the cycle's intervals; the EPA tolerance ignores it).
         let road = hevsim_powertrain::drive_quality::RoadLoad::from_params(
-            &our_plant_params(pmd, &plant_params).unwrap_or_default(),
+            &model
+                .as_ref()
+                .map_or_else(|_| PlantParams::default(), |m| m.model.params.clone()),
         );
         Ok(LoadedSystem {
             plant,
