@@ -83,6 +83,18 @@ impl VehicleBatch {
         Ok(())
     }
 
+    /// Ends vehicle `i`'s episode where it is (a time limit truncated it): its next step resets it, ignoring its
+    /// action, as after the end of the cycle.
+    pub fn end_episode(&mut self, i: usize) -> Result<(), String> {
+        let n = self.len();
+        let slot = self
+            .pending_reset
+            .get_mut(i)
+            .ok_or_else(|| format!("vehicle {i} of {n}"))?;
+        *slot = true;
+        Ok(())
+    }
+
     /// One step of every vehicle. A bad action stops the step at that vehicle (the ones before it have stepped);
     /// the error names the vehicle.
     pub fn step(&mut self, actions: &[f64], out: BatchOut<'_>) -> Result<(), String> {

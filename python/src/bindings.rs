@@ -124,10 +124,11 @@ fn f64s_from(name: &str, b: &[u8]) -> PyResult<Vec<f64>> {
         .collect())
 }
 
-fn spaces_info<'py>(py: Python<'py>, spec: &VehicleSpec) -> PyResult<Bound<'py, PyDict>> {
+fn spaces_info<'py>(py: Python<'py>, vehicle: &Vehicle) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    let (lo, hi): (Vec<f64>, Vec<f64>) =
-        spec.features.iter().map(|f| f.bounds(&spec.params)).unzip();
+    let spec = vehicle.spec();
+    let limits = vehicle.limits();
+    let (lo, hi): (Vec<f64>, Vec<f64>) = spec.features.iter().map(|f| f.bounds(&limits)).unzip();
     d.set_item(
         "features",
         spec.features.iter().map(|f| f.name()).collect::<Vec<_>>(),
@@ -152,6 +153,13 @@ fn spaces_info<'py>(py: Python<'py>, spec: &VehicleSpec) -> PyResult<Bound<'py, 
     d.set_item("step_s", spec.feed.h)?;
     d.set_item("cycle", spec.feed.cycle.name.clone())?;
     d.set_item("soc_init", spec.params.soc_init)?;
+    d.set_item("soc_window", (limits.soc_min, limits.soc_max))?;
+    d.set_item("torque_ref", limits.torque_ref)?;
+    d.set_item("top_speed", limits.top_speed)?;
+    d.set_item(
+        "acceleration_range",
+        (limits.min_acceleration, limits.max_acceleration),
+    )?;
     Ok(d)
 }
 
@@ -204,7 +212,7 @@ impl Env {
 
     /// The spaces, units and sizes, as a dict.
     fn spaces<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        spaces_info(py, self.v().spec())
+        spaces_info(py, self.v())
     }
 
     /// Back to the start of the cycle; returns the first observation.
@@ -239,6 +247,19 @@ impl Env {
     /// The figures of the episode so far.
     fn episode_info<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         info_dict(py, &self.v().episode_info())
+    }
+
+    /// (vehicle speed m/s, SOC, engine torque N.m, EM torque N.m) at the current point, for the episode's picture.
+    fn sample(&mut self) -> (f64, f64, f64, f64) {
+        let v = self.v();
+        let (engine, em) = v.torques();
+        let o = v.outputs();
+        (o.vehicle_speed, o.soc, engine, em)
+    }
+
+    /// The reference speed [m/s] at every communication point of the episode (steps + 1 values).
+    fn reference(&mut self) -> Vec<f64> {
+        self.v().spec().feed.at_point.clone()
     }
 
     /// Drives one whole episode from a reset with the EM torques in `torques` (float64 bytes, one per step, N.m),
@@ -313,7 +334,7 @@ impl Batch {
     }
 
     fn spaces<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        spaces_info(py, inner(&mut self.batch).vehicle(0).spec())
+        spaces_info(py, inner(&mut self.batch).vehicle(0))
     }
 
     /// Resets every vehicle (vehicle i to `soc_init[i]`, None: the parameter); returns the observations.
@@ -377,6 +398,11 @@ impl Batch {
         inner(&mut self.batch)
             .set_reset_soc(i, soc_init)
             .map_err(value_error)
+    }
+
+    /// Ends vehicle i's episode here (a time limit truncated it): its next step resets it, as after the cycle's end.
+    fn end_episode(&mut self, i: usize) -> PyResult<()> {
+        inner(&mut self.batch).end_episode(i).map_err(value_error)
     }
 
     /// The figures of vehicle i's episode (so far; at the step that terminated it, the whole episode).
@@ -528,6 +554,13 @@ fn charge_balanced(
     }
 }
 
+/// Steps of one episode on `cycle` (a built-in name or a CSV path).
+#[pyfunction]
+fn cycle_steps(cycle: &str) -> PyResult<usize> {
+    let feed = Feed::new(load_cycle(cycle).map_err(value_error)?).map_err(value_error)?;
+    Ok(feed.steps)
+}
+
 /// Names of the plant parameters `params=` takes.
 #[pyfunction]
 fn parameter_names() -> Vec<&'static str> {
@@ -542,5 +575,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(dp_bound, m)?)?;
     m.add_function(wrap_pyfunction!(charge_balanced, m)?)?;
     m.add_function(wrap_pyfunction!(parameter_names, m)?)?;
+    m.add_function(wrap_pyfunction!(cycle_steps, m)?)?;
     Ok(())
 }

@@ -8,6 +8,7 @@
 pub mod baselines;
 pub mod batch;
 pub mod cycle_feed;
+pub mod limits;
 pub mod plant_params;
 pub mod spaces;
 pub mod vehicle;

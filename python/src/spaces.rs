@@ -2,7 +2,8 @@
 //! bounds.
 
 use hevsim_control::QConfig;
-use hevsim_powertrain::params::PlantParams;
+
+use crate::limits::Limits;
 
 /// The action space of an environment.
 #[derive(Clone, Debug, PartialEq)]
@@ -85,12 +86,12 @@ impl ActionSpace {
 /// One entry of the observation vector.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Feature {
-    /// Vehicle speed at the communication point \[m/s\], in [0, inf).
+    /// Vehicle speed at the communication point \[m/s\], in [0, top speed].
     VehicleSpeed,
     /// The driver's torque demand the coming step starts with \[N.m\] at the transmission input (0 while braking),
     /// in [0, torque_ref].
     TorqueDemand,
-    /// Battery state of charge, in [0, 1].
+    /// Battery state of charge, in [soc_min, soc_max].
     Soc,
     /// Mean acceleration over the last step, `(v(t) - v(t - 1 s)) / 1 s` \[m/s2\] (0 at reset): what a causal
     /// controller knows of where the car is going (the predictive ECMS's predictor uses it).
@@ -147,14 +148,15 @@ impl Feature {
             })
     }
 
-    /// Lower and upper bound for the vehicle with `p`.
-    pub fn bounds(self, p: &PlantParams) -> (f64, f64) {
+    /// Lower and upper bound for the vehicle with `limits` (all finite; see [`Limits`] for where each comes from).
+    pub fn bounds(self, limits: &Limits) -> (f64, f64) {
         match self {
-            Feature::VehicleSpeed => (0.0, f64::INFINITY),
-            Feature::TorqueDemand => (0.0, p.torque_ref),
-            Feature::Soc | Feature::EngineOn => (0.0, 1.0),
-            Feature::Acceleration => (f64::NEG_INFINITY, f64::INFINITY),
-            Feature::Gear => (1.0, p.gear_ratios.len() as f64),
+            Feature::VehicleSpeed => (0.0, limits.top_speed),
+            Feature::TorqueDemand => (0.0, limits.torque_ref),
+            Feature::Soc => (limits.soc_min, limits.soc_max),
+            Feature::EngineOn => (0.0, 1.0),
+            Feature::Acceleration => (limits.min_acceleration, limits.max_acceleration),
+            Feature::Gear => (1.0, limits.gears),
         }
     }
 }

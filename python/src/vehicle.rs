@@ -15,6 +15,7 @@ use hevsim_powertrain::params::PlantParams;
 use hevsim_powertrain::plant::{Plant, PlantOutputs};
 
 use crate::cycle_feed::Feed;
+use crate::limits::Limits;
 use crate::spaces::{ActionSpace, Feature};
 
 /// Names accepted by [`reward_named`].
@@ -144,6 +145,18 @@ impl Vehicle {
 
     pub fn plant(&self) -> &Plant {
         &self.plant
+    }
+
+    /// The physical limits that bound the observations.
+    pub fn limits(&self) -> Limits {
+        Limits::of(self.plant.powertrain())
+    }
+
+    /// (engine torque, EM torque) \[N.m\] at the current point, as the plant's outputs give them (the operating
+    /// point the coming step's first sub-step applies).
+    pub fn torques(&self) -> (f64, f64) {
+        let [engine, _, em] = self.plant.deferred_outputs();
+        (engine, em)
     }
 
     /// Steps of one episode.
@@ -324,10 +337,8 @@ pub(crate) mod tests {
         let feed = v.spec().feed.clone();
         let mut plant = Plant::new(PlantParams::default(), Maps::embedded_arc()).unwrap();
         let mut obs = vec![0.0; Feature::ALL.len()];
-        let (lo, hi): (Vec<f64>, Vec<f64>) = Feature::ALL
-            .iter()
-            .map(|f| f.bounds(&PlantParams::default()))
-            .unzip();
+        let limits = v.limits();
+        let (lo, hi): (Vec<f64>, Vec<f64>) = Feature::ALL.iter().map(|f| f.bounds(&limits)).unzip();
         let mut ret = 0.0;
         for k in 0..feed.steps {
             let cmd = 40.0 * ((k % 7) as f64 - 2.0);
@@ -363,6 +374,37 @@ pub(crate) mod tests {
             .reset(Some(1.5))
             .unwrap_err()
             .contains("soc_init: value 1.5"));
+    }
+
+    #[test]
+    fn observations_stay_within_their_bounds_whatever_the_commands() {
+        for cycle in ["udds", "hwfet", "wltc"] {
+            for pattern in 0..3 {
+                let mut s = spec(cycle, "continuous");
+                s.actions = ActionSpace::named("continuous", Some((-1000.0, 1000.0))).unwrap();
+                let mut v = Vehicle::new(s).unwrap();
+                let limits = v.limits();
+                let bounds: Vec<(f64, f64)> =
+                    Feature::ALL.iter().map(|f| f.bounds(&limits)).collect();
+                let mut obs = vec![0.0; bounds.len()];
+                for k in 0..v.steps() {
+                    let cmd = match pattern {
+                        0 => -1000.0,
+                        1 => 1000.0,
+                        _ => 1000.0 * (k as f64 * 0.7).sin(),
+                    };
+                    v.step(cmd).unwrap();
+                    v.observe(&mut obs);
+                    for (i, (x, (lo, hi))) in obs.iter().zip(&bounds).enumerate() {
+                        assert!(
+                            lo.is_finite() && hi.is_finite() && x >= lo && x <= hi,
+                            "{cycle} pattern {pattern} step {k}: {:?} = {x} outside [{lo}, {hi}]",
+                            Feature::ALL[i]
+                        );
+                    }
+                }
+            }
+        }
     }
 
     #[test]

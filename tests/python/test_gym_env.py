@@ -2,6 +2,7 @@
 info, and bad arguments raising a Python exception that names the argument and its value."""
 
 import math
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -16,8 +17,14 @@ ALL_FEATURES = ("vehicle_speed", "torque_demand", "soc", "acceleration", "engine
 @pytest.mark.parametrize("action_space", ["paper", "learning", "continuous"])
 @pytest.mark.parametrize("reward", ["paper", "learning"])
 def test_check_env_passes(action_space, reward):
-    env = hevsim.HevEnv("hwfet", action_space=action_space, reward=reward, observation=ALL_FEATURES)
-    check_env(env, skip_render_check=True)
+    # a physical Box action draws Gymnasium's advice to normalise, which normalize=True follows
+    env = hevsim.HevEnv(
+        "hwfet", action_space=action_space, reward=reward, observation=ALL_FEATURES,
+        normalize=action_space == "continuous",
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, skip_render_check=True)
 
 
 def test_spaces_are_the_documented_ones():
@@ -26,14 +33,19 @@ def test_spaces_are_the_documented_ones():
     assert env.torques[0] == -100.0 and env.torques[-1] == 250.0 and len(env.torques) == 20
     assert env.feature_names == ("vehicle_speed", "torque_demand", "soc")
     assert env.units == ("m/s", "N.m", "1")
-    assert list(env.observation_space.low) == [0.0, 0.0, 0.0]
-    assert list(env.observation_space.high) == [math.inf, 400.0, 1.0]
+    # finite, physical bounds: the vehicle's top speed, full accelerator, the SOC window (docs/python.md)
+    top = env.spec_info["top_speed"]
+    assert list(env.observation_space.low) == [0.0, 0.0, 0.3]
+    assert list(env.observation_space.high) == [top, 400.0, 0.9]
+    assert 36.5 < top < 100 and top == math.ceil(top)
     learning = hevsim.HevEnv("udds", action_space="learning")
     assert learning.action_space == gym.spaces.Discrete(36) and learning.torques[10] == 0.0
     box = hevsim.HevEnv("udds", action_space="continuous", torque_range=(-50, 100))
     assert box.action_space.shape == (1,) and box.action_space.low[0] == -50 and box.action_space.high[0] == 100
-    full = hevsim.HevEnv("udds", observation=ALL_FEATURES, params={"torque_ref": 300})
-    assert list(full.observation_space.high)[1:] == [300.0, 1.0, math.inf, 1.0, 4.0]
+    full = hevsim.HevEnv("udds", observation=ALL_FEATURES, params={"torque_ref": 300, "soc_max": 0.8})
+    lo, hi = full.spec_info["acceleration_range"]
+    assert list(full.observation_space.high)[1:] == [300.0, 0.8, hi, 1.0, 4.0]
+    assert list(full.observation_space.low)[3:] == [lo, 0.0, 1.0] and -15 < lo < -5 and 5 < hi < 10
 
 
 def test_gym_make_with_parameters():
