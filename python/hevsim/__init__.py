@@ -218,7 +218,10 @@ class HevEnv(gym.Env):
     ``soc_init``); ``reset(options={"soc_init": x})`` sets it for one episode. The episode ends (``terminated``) at
     the end of the cycle; ``info`` then carries the episode's fuel, battery energy, trace validity and the
     0.30-corrected economy. A single episode cannot be charge-balanced: use ``charge_balanced``. ``normalize``:
-    observations (and a continuous action) in [-1, 1]; ``render_mode``: None or ``"rgb_array"``.
+    observations (and a continuous action) in [-1, 1]; ``render_mode``: None or ``"rgb_array"``. ``track_energy``:
+    the episode's info also has the tractive energy at the wheels, ``tractive_positive_j`` and
+    ``tractive_negative_j`` (the kinetic energy gained plus the road load's work, summed by sign over the 1 s
+    steps; the plant then integrates its energy ledger, which costs part of every step).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
@@ -234,6 +237,7 @@ class HevEnv(gym.Env):
         soc_init_spread: float = 0.0,
         normalize: bool = False,
         render_mode: Optional[str] = None,
+        track_energy: bool = False,
     ):
         if isinstance(observation, str):
             observation = [observation]
@@ -242,6 +246,9 @@ class HevEnv(gym.Env):
         self._core = _core.Env(
             str(cycle), _params(params), action_space, _torque_range(torque_range), reward, list(observation)
         )
+        self.track_energy = bool(track_energy)
+        if self.track_energy:
+            self._core.set_track_energy(True)
         info = self._core.spaces()
         self.spec_info = info
         self._scaling = _Scaling(info, normalize)

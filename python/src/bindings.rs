@@ -249,6 +249,12 @@ impl Env {
         info_dict(py, &self.v().episode_info())
     }
 
+    /// Sum the tractive energy at the wheels by sign from the next reset on (episode info `tractive_positive_j`,
+    /// `tractive_negative_j`).
+    fn set_track_energy(&mut self, on: bool) {
+        self.v().set_track_energy(on)
+    }
+
     /// (vehicle speed m/s, SOC, engine torque N.m, EM torque N.m) at the current point, for the episode's picture.
     fn sample(&mut self) -> (f64, f64, f64, f64) {
         let v = self.v();

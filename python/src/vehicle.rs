@@ -80,13 +80,17 @@ pub struct EpisodeInfo {
     pub trace_followed: bool,
     pub rmsse_kmh: f64,
     pub longest_excursion_s: f64,
+    /// Tractive energy at the wheels \[J\] (powertrain and friction brakes: the kinetic energy gained plus the
+    /// road load's work), summed over the steps where it was positive and, as a negative number, where it was
+    /// negative; `None` unless the vehicle tracks energy ([`Vehicle::set_track_energy`]).
+    pub tractive_j: Option<(f64, f64)>,
 }
 
 impl EpisodeInfo {
     /// (name, value) pairs, for a Python dict.
     pub fn fields(&self) -> Vec<(&'static str, f64)> {
         let e = &self.economy;
-        vec![
+        let mut f = vec![
             ("steps", self.steps as f64),
             ("fuel_g", self.fuel_g),
             ("distance_m", self.distance_m),
@@ -101,7 +105,12 @@ impl EpisodeInfo {
             ("corrected_mpg", e.corrected_mpg),
             ("rmsse_kmh", self.rmsse_kmh),
             ("longest_excursion_s", self.longest_excursion_s),
-        ]
+        ];
+        if let Some((pos, neg)) = self.tractive_j {
+            f.push(("tractive_positive_j", pos));
+            f.push(("tractive_negative_j", neg));
+        }
+        f
     }
 }
 
@@ -119,6 +128,14 @@ pub struct Vehicle {
     driven: Vec<f64>,
     battery_terminal_energy_j: f64,
     episode_return: f64,
+    /// `Some((positive, negative))` tractive energy so far when energy is tracked.
+    tractive_j: Option<(f64, f64)>,
+}
+
+/// The part of the plant's energy ledger that is the work at the wheels: kinetic energy and road load \[J\].
+fn wheel_work(plant: &Plant) -> f64 {
+    let l = plant.ledger();
+    l.kinetic + l.aero + l.rolling + l.grade
 }
 
 impl Vehicle {
@@ -136,7 +153,15 @@ impl Vehicle {
             driven,
             battery_terminal_energy_j: 0.0,
             episode_return: 0.0,
+            tractive_j: None,
         })
+    }
+
+    /// Integrate the plant's energy ledger and sum the tractive energy at the wheels by sign, step by step (1 s,
+    /// as a backward model's time step), from the next reset on. Off by default: it costs part of every sub-step.
+    pub fn set_track_energy(&mut self, on: bool) {
+        self.tractive_j = on.then_some((0.0, 0.0));
+        self.plant.set_keep_ledger(on);
     }
 
     pub fn spec(&self) -> &VehicleSpec {
@@ -184,8 +209,12 @@ impl Vehicle {
                 &crate::plant_params::ParamValue::Real(soc),
             )?;
             self.plant = new_plant(p)?;
+            self.plant.set_keep_ledger(self.tractive_j.is_some());
         } else {
             self.plant.reset();
+        }
+        if self.tractive_j.is_some() {
+            self.tractive_j = Some((0.0, 0.0));
         }
         self.k = 0;
         self.soc_initial = soc;
@@ -244,9 +273,18 @@ impl Vehicle {
         }
         let k = self.k;
         self.speed_before = self.outputs().vehicle_speed;
+        let work_before = self.tractive_j.map(|_| wheel_work(&self.plant));
         self.plant
             .step(f.time(k), f.h, f.at_point[k], f.slope[k], torque)
             .map_err(|e| e.to_string())?;
+        if let (Some(w0), Some((pos, neg))) = (work_before, self.tractive_j.as_mut()) {
+            let w = wheel_work(&self.plant) - w0;
+            if w > 0.0 {
+                *pos += w;
+            } else {
+                *neg += w;
+            }
+        }
         self.k += 1;
         let o = *self.outputs();
         self.engine_on = o.fuel_rate > 0.0;
@@ -303,6 +341,7 @@ impl Vehicle {
             trace_followed,
             rmsse_kmh,
             longest_excursion_s,
+            tractive_j: self.tractive_j,
         }
     }
 }
@@ -405,6 +444,29 @@ pub(crate) mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn tractive_energy_is_the_ledger_work_at_the_wheels_by_sign() {
+        let mut v = Vehicle::new(spec("udds", "paper")).unwrap();
+        v.set_track_energy(true);
+        v.reset(Some(0.55)).unwrap();
+        while !v.is_done() {
+            v.step(9.0).unwrap();
+        }
+        let (pos, neg) = v.episode_info().tractive_j.unwrap();
+        let l = v.plant().ledger();
+        // the car ends at rest: all the net work went into the road load
+        assert!(pos > 4e6 && neg < -1e6, "{pos} {neg}");
+        assert!(((pos + neg) - (l.kinetic + l.aero + l.rolling + l.grade)).abs() < 1e-6 * pos);
+        assert!(l.residual().abs() < 1e-9 * l.fuel.max(1.0), "{l:?}");
+        assert_eq!(
+            Vehicle::new(spec("udds", "paper"))
+                .unwrap()
+                .episode_info()
+                .tractive_j,
+            None
+        );
     }
 
     #[test]
