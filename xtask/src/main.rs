@@ -6,6 +6,9 @@
 //!   resources/ (the component maps with their provenance). The Windows DLLs are cross-compiled for
 //!   `x86_64-pc-windows-gnu` with mingw-w64 (see `platform.rs`); by default they are built when that toolchain is
 //!   present and left out, with a note saying how to install it, when it is not. `--platform` builds one only.
+//! - `cargo xtask wheel`: builds the Python package `hevsim` (python/) as an abi3 wheel (CPython 3.9 and later,
+//!   one wheel for every version) into target/wheels with maturin from the project's Python environment, and
+//!   prints its path: `pip install` it where there is no Rust toolchain.
 //! - `cargo xtask reproduce [ARGS]`: the main job: builds the FMUs and the master, then runs
 //!   `hevsim reproduce ARGS` (the paper's experiments; defaults inside the binary).
 //! - `cargo xtask test`: every test. Creates the Python environment the FMU tests need (.venv, from
@@ -13,7 +16,7 @@
 //!   --release`, the conformance suite's argument, state-machine, FMU-state and random call-sequence tests under
 //!   valgrind, the same suites, the thread suite and UDDS runs built for Windows and run under Wine against the
 //!   win64 DLLs (`platform::WINE_SUITES`; also the Q-table file's unit tests, `platform::WINE_UNIT_TESTS`), then
-//!   the pytest harness in tests/python against target/fmu. It installs what the Windows part needs when it is
+//!   the pytest harness in tests/python against target/fmu and the wheel of `cargo xtask wheel`. It installs what the Windows part needs when it is
 //!   missing (`platform::ensure_windows_toolchain`), so no test is skipped.
 
 use hevsim_fmi2::ModelDescription;
@@ -84,6 +87,16 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        Some("wheel") => match python_env().and_then(|py| build_wheel(&py)) {
+            Ok(p) => {
+                println!("{}", p.display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("xtask wheel: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Some("venv") => match python_env() {
             Ok(py) => {
                 println!("{}", py.display());
@@ -95,7 +108,7 @@ fn main() -> ExitCode {
             }
         },
         _ => {
-            eprintln!("usage: cargo xtask fmus [--debug] [--platform linux64|win64] | reproduce [hevsim reproduce args] | test [pytest args] | venv");
+            eprintln!("usage: cargo xtask fmus [--debug] [--platform linux64|win64] | reproduce [hevsim reproduce args] | test [pytest args] | venv | wheel");
             ExitCode::FAILURE
         }
     }
@@ -279,6 +292,48 @@ fn python_env() -> Result<PathBuf, String> {
     Ok(py)
 }
 
+/// The abi3 wheel of python/ (pyo3's `abi3-py39` feature, python/Cargo.toml), built by the maturin of the
+/// project's Python environment `py` into target/wheels; returns its path.
+fn build_wheel(py: &Path) -> Result<PathBuf, String> {
+    let venv = py.parent().and_then(Path::parent).ok_or("no venv")?;
+    let out = target_dir().join("wheels");
+    // one wheel in the folder: the one just built
+    if let Ok(entries) = std::fs::read_dir(&out) {
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with("hevsim-") && name.ends_with(".whl") {
+                std::fs::remove_file(e.path()).map_err(|err| format!("{name}: {err}"))?;
+            }
+        }
+    }
+    run(Command::new(venv.join("bin/maturin"))
+        .args([
+            "build",
+            "--release",
+            "--quiet",
+            "-m",
+            "python/Cargo.toml",
+            "--out",
+        ])
+        .arg(&out)
+        .current_dir(root()))?;
+    let wheel = std::fs::read_dir(&out)
+        .map_err(|e| format!("{}: {e}", out.display()))?
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("hevsim-") && n.ends_with(".whl"))
+        })
+        .ok_or_else(|| format!("maturin wrote no hevsim wheel into {}", out.display()))?;
+    let name = wheel.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    if !name.contains("-abi3-") {
+        return Err(format!("{name}: not an abi3 wheel"));
+    }
+    Ok(wheel)
+}
+
 fn run_tests(pytest_args: &[String]) -> Result<(), String> {
     let py = python_env()?;
     platform::ensure_windows_toolchain()?;
@@ -332,9 +387,12 @@ fn run_tests(pytest_args: &[String]) -> Result<(), String> {
         .args(["develop", "--release", "-m", "python/Cargo.toml"])
         .env("VIRTUAL_ENV", venv)
         .current_dir(root()))?;
+    // The wheel a user installs without Rust: tests/python/test_wheel.py installs it into a fresh environment.
+    let wheel = build_wheel(&py)?;
     run(Command::new(&py)
         .args(["-m", "pytest", "-q", "tests/python"])
         .args(pytest_args)
+        .env("HEVSIM_WHEEL", &wheel)
         .env("HEVSIM_FMU_DIR", target_dir().join("fmu"))
         .env("HEVSIM_PYTHON", &py)
         .env("HEVSIM_ROOT", root())
