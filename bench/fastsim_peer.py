@@ -65,11 +65,12 @@ def _with_chassis(resource, drag_coefficient):
 
 
 def history(veh, cyc):
-    """FASTSim's vehicle history after walking ``cyc`` (a dict of lists, one value per time step)."""
+    """FASTSim's vehicle history after driving ``cyc`` (a dict of lists, one value per time step). ``run()`` is
+    3.1.0's name for ``walk()``, which it deprecates."""
     import fastsim as fsim
 
     sd = fsim.SimDrive(veh, cyc)
-    sd.walk()
+    sd.run()
     return sd.to_dict()["veh"]["history"]
 
 
@@ -105,8 +106,9 @@ def tractive_energy(h):
 
 def hev_walk(cycle_csv, runs, warmup=2):
     """FASTSim 3's stock HEV (the 2016 Prius, FASTSim's own parameters) on our trace: the median and min wall time
-    of ``SimDrive(veh, cyc).walk()`` over ``runs`` runs after ``warmup`` (the vehicle and cycle objects built once,
-    a fresh SimDrive per run: walk() leaves it at the end of the cycle), and the run's fuel energy and distance."""
+    of ``SimDrive(veh, cyc).run()`` (``walk()``) over ``runs`` runs after ``warmup`` (the vehicle and cycle objects
+    built once, a fresh SimDrive per run: a run leaves it at the end of the cycle), the episode's wall time with
+    the SimDrive's construction, and the run's distance and whether it met the trace."""
     import fastsim as fsim
 
     veh = fsim.Vehicle.from_resource(HEV)
@@ -117,7 +119,7 @@ def hev_walk(cycle_csv, runs, warmup=2):
         t0 = time.perf_counter()
         sd = fsim.SimDrive(veh, cyc)
         t1 = time.perf_counter()
-        sd.walk()
+        sd.run()
         t2 = time.perf_counter()
         if r >= warmup:
             walks.append(t2 - t1)

@@ -24,6 +24,10 @@ libcosim      libcosimpy 0.0.6 (the Open Simulation Platform's libcosim, C++): a
               libcosim has no input derivatives, so the reference is held over the step (fed at its end value, as
               docs/ARCHITECTURE.md asks of a master without input derivatives). The order cannot be made
               Gauss-Seidel with this algorithm, hence fmpy_delayed.
+fastsim       not an FMI master but a peer simulator: FASTSim 3 (PyPI `fastsim` 3.1.0, NREL, Rust core behind Python)
+              driving its stock HEV, the 2016 Prius, along the same trace (`SimDrive(veh, cyc).run()`, 3.1.0's walk(), backward
+              model, 1 s steps; bench/fastsim_peer.py). `loop` is run() alone, `episode` adds building the
+              SimDrive from the vehicle and cycle objects. Another vehicle model: its economy is not compared.
 
 Timing: `loop` is the communication-step loop alone; `episode` adds what one more run costs with that master:
 for fmpy, initialisation, termination and fmi2Reset of the two instances; for libcosim (which has no reset), building
@@ -228,7 +232,7 @@ def main():
     ap.add_argument("--runs", type=int, default=11)
     ap.add_argument("--cycle", default=os.path.join(ROOT, "data", "cycles", "udds.csv"),
                     help="drive cycle CSV (time_s, speed_mps) on a 1 s grid")
-    ap.add_argument("--masters", default="fmpy,fmpy_delayed,libcosim")
+    ap.add_argument("--masters", default="fmpy,fmpy_delayed,libcosim,fastsim")
     a = ap.parse_args()
     times, speeds = read_cycle(a.cycle)
     plant, controller = os.path.abspath(a.plant), os.path.abspath(a.controller)
@@ -246,6 +250,14 @@ def main():
                 out["masters"][m] = run_fmpy(plant, controller, times, speeds, a.strategy, runs, False)
             elif m == "fmpy_delayed":
                 out["masters"][m] = run_fmpy(plant, controller, times, speeds, a.strategy, runs, True)
+            elif m == "fastsim":
+                sys.path.insert(0, HERE)
+                import fastsim_peer
+
+                r = fastsim_peer.hev_walk(a.cycle, runs, WARMUP)
+                out["fastsim_version"] = r["version"]
+                eco = {"distance_m": r["distance_m"], "cycle_met": r["cycle_met"]}
+                out["masters"][m] = summary(r["walks_s"], r["episodes_s"], r["steps"], eco)
             elif m == "libcosim":
                 from importlib.metadata import version
 

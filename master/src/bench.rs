@@ -12,8 +12,9 @@
 //! With the peers, `bench/peers.py` is run with the project's Python for each strategy: a plain fmpy
 //! FMU2Slave loop in our order (which must burn the same fuel and end at the same SOC as our master, to 1e-6), an
 //! fmpy loop in libcosim's order (one-step command delay, reference held at its end-of-step value), and libcosim
-//! (libcosimpy), which must match that delayed loop to 1e-6. All figures compare step loops (`loop`) unless
-//! named `episode`. Then the cost per plant sub-step and per controller step (the floor's plant and controller
+//! (libcosimpy), which must match that delayed loop to 1e-6, and a peer simulator, FASTSim 3's stock HEV (PyPI
+//! `fastsim`) driving the same UDDS trace, whose `walk()` our whole episode through both FMUs is compared with (another
+//! vehicle model: its economy is not compared). All figures compare step loops (`loop`) unless named `episode`. Then the cost per plant sub-step and per controller step (the floor's plant and controller
 //! replayed alone) and the wall time of `hevsim reproduce --quick`, or (`--full-reproduce`) of the full default run.
 
 use std::path::{Path, PathBuf};
@@ -192,6 +193,8 @@ pub const TARGET_REPRODUCE_S: f64 = 120.0;
 pub const TARGET_FMPY_OVERHEAD_RATIO: f64 = 100.0;
 pub const TARGET_FMPY_EPISODE_RATIO: f64 = 10.0;
 pub const TARGET_FLOOR_RATIO: f64 = 1.5;
+/// Target: FASTSim 3's HEV walk() on UDDS over our whole UDDS episode through both FMUs.
+pub const TARGET_FASTSIM_RATIO: f64 = 20.0;
 /// Economy equality tolerance between masters (fuel \[g\] and final SOC).
 pub const EQUALITY_TOL: f64 = 1e-6;
 
@@ -461,6 +464,7 @@ fn peers_of(json: &serde_json::Value, case: &CaseResult, steps: usize) -> Peers 
         ("fmpy", "hevsim"),
         ("fmpy_delayed", "hevsim (different order: not compared)"),
         ("libcosim", "fmpy_delayed"),
+        ("fastsim", "not compared (another vehicle model)"),
     ] {
         let Some(m) = get(name) else { continue };
         let (fuel, soc) = (num(m, "fuel_g"), num(m, "soc_final"));
@@ -687,7 +691,7 @@ pub fn run(sys: &LoadedSystem, cfg: &BenchConfig) -> Result<BenchReport> {
                     strategy,
                     cfg.peer_runs.max(1),
                     None,
-                    "fmpy,fmpy_delayed,libcosim",
+                    "fmpy,fmpy_delayed,libcosim,fastsim",
                 ) {
                     Ok(j) => {
                         let p = peers_of(&j, &case, feed.steps);
@@ -928,7 +932,12 @@ fn peers_table(r: &BenchReport) -> String {
             ),
         ));
         for m in &p.masters {
-            let eco = if m.economy_diff.is_nan() {
+            let eco = if m.name == "fastsim" {
+                format!(
+                    "{}, {:.1} m: {}",
+                    m.reference, m.distance_m, "stock 2016 Prius, run() = walk()"
+                )
+            } else if m.economy_diff.is_nan() {
                 format!(
                     "fuel {:.6} g, SOC {:.6} (other order)",
                     m.fuel_g, m.soc_final
@@ -972,6 +981,19 @@ fn peers_table(r: &BenchReport) -> String {
                     pass(f.loop_ratio_vs_ours >= TARGET_FMPY_EPISODE_RATIO)
                 ));
             }
+        }
+        if let Some(f) = find("fastsim") {
+            let x = f.loop_median_s / c.master_episode_s;
+            targets.push(format!(
+                "{}: FASTSim 3 HEV walk() / our whole episode through both FMUs = {:.1} ({:.3} ms / {:.3} ms, \
+                 target >= {}) {}",
+                c.name,
+                x,
+                f.loop_median_s * 1e3,
+                c.master_episode_s * 1e3,
+                TARGET_FASTSIM_RATIO,
+                pass(x >= TARGET_FASTSIM_RATIO)
+            ));
         }
         if let Some(l) = find("libcosim") {
             targets.push(format!(

@@ -1,8 +1,8 @@
 //! `hevsim bench` peers, equality part only: on the first 200 s of UDDS, the plain fmpy loop
 //! (bench/peers.py) burns the same fuel and ends at the same SOC as our master to 1e-6, and libcosim (libcosimpy)
 //! matches the fmpy loop written in libcosim's order (one-step command delay, held reference), for greedy Q-learning
-//! and ECMS. Needs the project's Python with fmpy and libcosimpy (tests/python/requirements.txt): missing, the test
-//! fails.
+//! and ECMS; and the FASTSim 3 peer drives our UDDS trace. Needs the project's Python with fmpy, libcosimpy and
+//! fastsim (tests/python/requirements.txt): missing, the test fails.
 
 mod support;
 
@@ -106,4 +106,31 @@ fn fmpy_and_libcosim_do_the_same_work_as_our_master() {
             );
         }
     }
+}
+
+/// The FASTSim 3 peer of `hevsim bench` (bench/peers.py's `fastsim`) drives our UDDS trace with its stock HEV and
+/// meets it; its distance is the trace's to 0.5 % (ours, following it with the PI driver, is checked elsewhere).
+#[test]
+fn the_fastsim_peer_drives_our_trace() {
+    let ws = bench::workspace().expect("bench/peers.py not found");
+    let py = bench::python(Some(&ws));
+    let sys = load_system(&SystemArgs {
+        plant: Some(support::plant_fmu()),
+        controller: Some(support::controller_fmu()),
+        ..SystemArgs::default()
+    })
+    .unwrap();
+    let j = bench::run_peers(&py, &ws, &sys, "ecms", 1, None, "fastsim").unwrap();
+    assert_eq!(
+        j["errors"].as_object().map_or(0, |e| e.len()),
+        0,
+        "fastsim peer failed (tests/python/requirements.txt has fastsim): {}",
+        j["errors"]
+    );
+    let m = &j["masters"]["fastsim"];
+    assert_eq!(m["steps"].as_u64(), Some(1369));
+    assert_eq!(m["cycle_met"].as_bool(), Some(true));
+    let d = m["distance_m"].as_f64().unwrap();
+    assert!((d - 11_990.0).abs() < 60.0, "distance {d} m");
+    assert!(m["loop_median_s"].as_f64().unwrap() > 0.0);
 }

@@ -1,4 +1,4 @@
-//! `hevsim bench`: master overhead per step against the no-FMI floor and the peer masters (fmpy, libcosim), model
+//! `hevsim bench`: master overhead per step against the no-FMI floor and the peers (fmpy, libcosim, FASTSim 3), model
 //! costs, training and reproduce wall times (see [`crate::bench`]).
 
 use std::path::PathBuf;
@@ -17,7 +17,7 @@ pub struct BenchArgs {
     /// Iterations of the training benchmark (1 seed, UDDS); 0 skips it
     #[arg(long, default_value_t = 5000)]
     pub train_iterations: u64,
-    /// Measured episodes per peer master (bench/peers.py: fmpy, fmpy in libcosim's order, libcosim)
+    /// Measured episodes per peer (bench/peers.py: fmpy, fmpy in libcosim's order, libcosim, FASTSim 3)
     #[arg(long, default_value_t = 11)]
     pub peer_runs: usize,
     /// Skip the peer masters
