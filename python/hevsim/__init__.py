@@ -263,6 +263,8 @@ class HevEnv(gym.Env):
         self.soc_init = info["soc_init"]
         self.soc_init_spread = _spread(soc_init_spread)
         self.render_mode = render_mode
+        # neither normalisation nor rendering: the step does nothing but call the plant
+        self._plain = not self.normalize and render_mode is None
         self._history = None
         self._episode_soc_init = self.soc_init
 
@@ -317,15 +319,18 @@ class HevEnv(gym.Env):
         return obs, {"soc_init": self._episode_soc_init}
 
     def step(self, action):
-        if self.normalize and self._continuous:
-            a = self._scaling.torque_of(action)
+        if self._plain:
+            obs, reward, terminated, fuel_rate, battery_power, cmd = self._core.step(_scalar_action(action))
         else:
-            a = _scalar_action(action)
-        obs, reward, terminated, fuel_rate, battery_power, cmd = self._core.step(a)
-        if self.normalize:
-            obs = self._scaling.observation(obs)
-        if self.render_mode is not None:
-            self._record()
+            if self.normalize and self._continuous:
+                a = self._scaling.torque_of(action)
+            else:
+                a = _scalar_action(action)
+            obs, reward, terminated, fuel_rate, battery_power, cmd = self._core.step(a)
+            if self.normalize:
+                obs = self._scaling.observation(obs)
+            if self.render_mode is not None:
+                self._record()
         info = {"fuel_rate": fuel_rate, "battery_power": battery_power, "em_torque_cmd": cmd}
         if terminated:
             info["episode"] = self._core.episode_info()
