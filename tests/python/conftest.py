@@ -23,6 +23,10 @@ from fmpy.fmi1 import calloc, free
 ROOT = pathlib.Path(os.environ.get("HEVSIM_ROOT", pathlib.Path(__file__).resolve().parents[2]))
 FMU_DIR = pathlib.Path(os.environ.get("HEVSIM_FMU_DIR", ROOT / "target" / "fmu"))
 
+# The deep-RL smoke test needs tests/python/requirements-rl.txt (torch), which `cargo xtask test --rl` installs and
+# then sets HEVSIM_RL=1: without it the file is not collected at all (rather than collected and skipped).
+collect_ignore = [] if os.environ.get("HEVSIM_RL") == "1" else ["test_deep_rl_smoke.py"]
+
 
 def fmu_path(name):
     p = FMU_DIR / f"{name}.fmu"

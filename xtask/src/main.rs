@@ -15,6 +15,9 @@
 //!   win64 DLLs (`platform::WINE_SUITES`; also the Q-table file's unit tests, `platform::WINE_UNIT_TESTS`), then
 //!   the pytest harness in tests/python against target/fmu. It installs what the Windows part needs when it is
 //!   missing (`platform::ensure_windows_toolchain`), so no test is skipped.
+//! - `cargo xtask test --rl` (or `HEVSIM_RL=1 cargo xtask test`): also installs tests/python/requirements-rl.txt
+//!   (stable-baselines3 and torch, several GB, kept out of the default run) and runs the deep-RL smoke test, which
+//!   tests/python/conftest.py collects only then.
 
 use hevsim_fmi2::ModelDescription;
 use std::io::Write;
@@ -95,7 +98,7 @@ fn main() -> ExitCode {
             }
         },
         _ => {
-            eprintln!("usage: cargo xtask fmus [--debug] [--platform linux64|win64] | reproduce [hevsim reproduce args] | test [pytest args] | venv");
+            eprintln!("usage: cargo xtask fmus [--debug] [--platform linux64|win64] | reproduce [hevsim reproduce args] | test [--rl] [pytest args] | venv");
             ExitCode::FAILURE
         }
     }
@@ -279,8 +282,36 @@ fn python_env() -> Result<PathBuf, String> {
     Ok(py)
 }
 
-fn run_tests(pytest_args: &[String]) -> Result<(), String> {
+/// Installs tests/python/requirements-rl.txt into the environment of `py` unless the stamp says it is there.
+fn rl_env(py: &Path) -> Result<(), String> {
+    let req = root().join("tests/python/requirements-rl.txt");
+    let wanted = std::fs::read_to_string(&req).map_err(|e| format!("{}: {e}", req.display()))?;
+    let venv = py.parent().and_then(Path::parent).ok_or("no venv")?;
+    let stamp = venv.join("hevsim-requirements-rl.txt");
+    if std::fs::read_to_string(&stamp).ok().as_deref() == Some(wanted.as_str()) {
+        return Ok(());
+    }
+    run(Command::new(py)
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+            "-r",
+        ])
+        .arg(&req))?;
+    std::fs::write(&stamp, wanted).map_err(|e| format!("{}: {e}", stamp.display()))
+}
+
+fn run_tests(args: &[String]) -> Result<(), String> {
+    // `--rl` (or HEVSIM_RL=1): the deep-RL requirements and smoke test too; every other argument goes to pytest.
+    let rl = args.iter().any(|a| a == "--rl") || std::env::var("HEVSIM_RL").is_ok_and(|v| v == "1");
+    let pytest_args: Vec<&String> = args.iter().filter(|a| *a != "--rl").collect();
     let py = python_env()?;
+    if rl {
+        rl_env(&py)?;
+    }
     platform::ensure_windows_toolchain()?;
     build_fmus(false, Platforms::All)?;
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
@@ -335,6 +366,7 @@ fn run_tests(pytest_args: &[String]) -> Result<(), String> {
     run(Command::new(&py)
         .args(["-m", "pytest", "-q", "tests/python"])
         .args(pytest_args)
+        .env("HEVSIM_RL", if rl { "1" } else { "0" })
         .env("HEVSIM_FMU_DIR", target_dir().join("fmu"))
         .env("HEVSIM_PYTHON", &py)
         .env("HEVSIM_ROOT", root())
