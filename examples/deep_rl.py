@@ -2,8 +2,8 @@
 the DP bound, with and without a warm start from adaptive ECMS.
 
     pip install -r tests/python/requirements-rl.txt      # stable-baselines3 and torch (large: see the file)
-    python examples/deep_rl.py --out out/deep_rl          # the measured run (about half an hour on 2 cores)
-    python examples/deep_rl.py --quick --out /tmp/rl      # every step of the pipeline in about a minute
+    python examples/deep_rl.py --out out/deep_rl          # the measured run (docs/deep-rl.md: 24 min on 2 cores)
+    python examples/deep_rl.py --quick --out out/rl_quick # every step of the pipeline in about 1.5 minutes
 
 What it does:
 
@@ -27,7 +27,7 @@ What it does:
   0.57 / 0.6 / 0.63, J1711 regression or repeats until charge-sustaining) on UDDS, WLTC and HWFET, with whether
   every run followed the trace (EPA band), beside ECMS, adaptive ECMS, the supervisor (learning off) and the DP
   bound of each cycle (its corrected economy is the 100 %). During training the UDDS figure is measured every
-  `--eval-every` steps; the steps to reach `--level` x the DP bound are the first such point (0: the warm start
+  `--eval-every` steps; the steps to reach each of `--levels` x the DP bound are the first such point (0: the warm start
   alone reaches it) and the warm start's reduction is 1 - warm steps / cold steps.
 
 Writes OUT/results.json (everything) and OUT/results.md (the table).
@@ -472,13 +472,13 @@ def main():
     ap.add_argument("--out", default="out/deep_rl")
     ap.add_argument("--algos", default="ppo,dqn")
     ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--ppo-steps", type=int, default=300_000)
-    ap.add_argument("--dqn-steps", type=int, default=150_000)
+    ap.add_argument("--ppo-steps", type=int, default=100_000)
+    ap.add_argument("--dqn-steps", type=int, default=50_000)
     ap.add_argument("--ppo-envs", type=int, default=4)
     ap.add_argument("--ppo-rollout", type=int, default=1024, help="steps per env per PPO rollout")
     ap.add_argument("--gamma", type=float, default=0.95)
     ap.add_argument("--band", type=float, default=20.0, help="SOC band penalty, grams per unit SOC squared")
-    ap.add_argument("--eval-every", type=int, default=15_000)
+    ap.add_argument("--eval-every", type=int, default=10_000)
     ap.add_argument("--levels", default="0.85,0.95", help="fractions of the DP bound on UDDS for steps-to-level")
     ap.add_argument("--jobs", type=int, default=2, help="agents trained at once (processes, 1 torch thread each)")
     ap.add_argument("--demo-socs", default="0.55,0.57,0.6,0.63,0.65")
@@ -509,7 +509,7 @@ def main():
     def log(msg):
         print(f"[{time.perf_counter() - t_start:7.1f} s] {msg}", flush=True)
 
-    res = {"settings": {k: v for k, v in vars(args).items()}, "versions": {
+    res = {"settings": {k: v for k, v in vars(args).items() if k != "out"}, "versions": {
         "torch": torch.__version__, "stable_baselines3": stable_baselines3.__version__, "python": platform.python_version()},
         "features": FEATURES, "actions": ACTIONS, "train_cycle": TRAIN_CYCLE}
     res["dp"] = {}
