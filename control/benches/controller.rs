@@ -32,6 +32,7 @@ fn observations() -> Vec<Observation> {
                 soc: 0.6,
                 fuel_rate: 0.3 + 0.5 * (x * 0.07).sin().abs(),
                 battery_power: 8_000.0 * (x * 0.11).sin(),
+                gear: 0,
             }
         })
         .collect()

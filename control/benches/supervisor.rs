@@ -45,6 +45,7 @@ fn obs(p: &Plant) -> Observation {
         soc: o.soc,
         fuel_rate: o.fuel_rate,
         battery_power: o.battery_power,
+        gear: 0,
     }
 }
 

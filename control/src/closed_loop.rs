@@ -24,6 +24,7 @@ impl From<&PlantOutputs> for Observation {
             soc: o.soc,
             fuel_rate: o.fuel_rate,
             battery_power: o.battery_power,
+            gear: u8::try_from(o.gear).unwrap_or(0),
         }
     }
 }

@@ -161,6 +161,10 @@ pub struct Observation {
     pub fuel_rate: f64,
     /// Battery power \[W\], positive = discharge, mean over the step that just ended.
     pub battery_power: f64,
+    /// The plant's engaged gear (1-based) at this point, where the controller reads it (a control unit reads the
+    /// transmission's gear); 0 when not connected. Strategies that model the plant then use it instead of their
+    /// model's shift schedule.
+    pub gear: u8,
 }
 
 /// What the current (or last) run is.

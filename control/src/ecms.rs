@@ -32,6 +32,7 @@
 //! [`Ecms::set_electric_candidate`], the model's [`PowertrainModel::electric_torque`] (when it has one) is evaluated as
 //! one more candidate, under the same rules. Only [`Ecms::choose_torque`] can return it (it has no index).
 
+use crate::plant_estimate::PlantCorrection;
 use crate::reward::RewardParams;
 
 /// The model's answer for one candidate EM torque.
@@ -132,6 +133,26 @@ pub trait PowertrainModel {
     fn engine_full_load(&self, _speed_mps: f64, _gear: u8) -> Option<f64> {
         None
     }
+
+    /// A copy of this model with a learner's correction of the plant applied
+    /// ([`crate::plant_estimate::PlantCorrection`]); `None` when the model cannot take one (a learner then acts on
+    /// the model as it is). Called once per run, never per step.
+    fn corrected(&self, _correction: &PlantCorrection) -> Option<Box<dyn PowertrainModel + Send>> {
+        None
+    }
+
+    /// The engine's operating point at a split, for a learner's records: (speed \[rad/s\], torque \[N.m\], fuel
+    /// rate \[g/s\] without any fuel correction), `None` when the engine is off or the model does not say.
+    fn engine_point(
+        &self,
+        _speed_mps: f64,
+        _gear: u8,
+        _torque_demand_nm: f64,
+        _em_torque_nm: f64,
+        _soc: f64,
+    ) -> Option<(f64, f64, f64)> {
+        None
+    }
 }
 
 impl<T: PowertrainModel + ?Sized> PowertrainModel for Box<T> {
@@ -175,6 +196,19 @@ impl<T: PowertrainModel + ?Sized> PowertrainModel for Box<T> {
     }
     fn engine_full_load(&self, speed_mps: f64, gear: u8) -> Option<f64> {
         (**self).engine_full_load(speed_mps, gear)
+    }
+    fn corrected(&self, correction: &PlantCorrection) -> Option<Box<dyn PowertrainModel + Send>> {
+        (**self).corrected(correction)
+    }
+    fn engine_point(
+        &self,
+        speed_mps: f64,
+        gear: u8,
+        torque_demand_nm: f64,
+        em_torque_nm: f64,
+        soc: f64,
+    ) -> Option<(f64, f64, f64)> {
+        (**self).engine_point(speed_mps, gear, torque_demand_nm, em_torque_nm, soc)
     }
 }
 

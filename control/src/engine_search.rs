@@ -114,6 +114,8 @@ pub struct EngineTorqueSearch {
     hi: f64,
     iterations: usize,
     gear: u8,
+    /// The plant's gear read for the coming choice ([`Self::observe_gear`]).
+    observed_gear: Option<u8>,
 }
 
 impl EngineTorqueSearch {
@@ -138,6 +140,7 @@ impl EngineTorqueSearch {
             hi,
             iterations,
             gear: 1,
+            observed_gear: None,
         })
     }
 
@@ -154,6 +157,13 @@ impl EngineTorqueSearch {
     /// Start of an episode: the model's initial gear.
     pub fn reset(&mut self, model: &dyn PowertrainModel) {
         self.gear = model.initial_gear();
+        self.observed_gear = None;
+    }
+
+    /// The plant's gear as the controller reads it: the next [`Self::choose`] uses it instead of advancing the
+    /// model's shift schedule (0: not read, the schedule decides).
+    pub fn observe_gear(&mut self, gear: u8) {
+        self.observed_gear = (gear > 0).then_some(gear);
     }
 
     #[inline]
@@ -193,7 +203,10 @@ impl EngineTorqueSearch {
         soc: f64,
         params: &RewardParams,
     ) -> Choice {
-        self.gear = model.select_gear(speed_mps, self.gear);
+        self.gear = match self.observed_gear.take() {
+            Some(g) => g,
+            None => model.select_gear(speed_mps, self.gear),
+        };
         let (v, d) = (speed_mps, torque_demand_nm);
         // At rest with no demand there is nothing to decide: with the EM at standstill no command charges (its power
         // is its losses), so any engine torque is fuel for nothing and EM 0, which costs nothing, is the minimum.

@@ -13,6 +13,8 @@
 //! - [`controller`]: the runtime object ([`Controller`]), the shell around one strategy, with its step semantics.
 //! - [`strategy`]: the [`Strategy`] trait, one module per strategy, and the registry of their names.
 //! - [`closed_loop`]: the controller and our plant in one process, without FMI.
+//! - [`supervisor`]: adaptive ECMS by a search with a learned EM margin, and [`plant_estimate`]: its learned
+//!   correction of the model on a plant the model does not describe.
 //! - [`persist`]: the Q-table file format, atomic writes, checked loads.
 //! - [`rng`]: the deterministic random generator.
 
@@ -26,6 +28,7 @@ pub mod error;
 pub mod learning;
 pub mod pecms;
 pub mod persist;
+pub mod plant_estimate;
 pub mod plant_model;
 pub mod qtable;
 pub mod reward;

@@ -2,6 +2,7 @@
 //! plant, so ECMS evaluates each candidate exactly as the plant will apply it.
 
 use crate::ecms::{Candidate, PowertrainModel};
+use crate::plant_estimate::PlantCorrection;
 use hevsim_powertrain::params::Arbitration;
 use hevsim_powertrain::powertrain::{OperatingPoint, Powertrain};
 
@@ -13,6 +14,18 @@ use hevsim_powertrain::powertrain::{OperatingPoint, Powertrain};
 #[inline]
 fn feasible(op: &OperatingPoint) -> bool {
     !op.em_limited
+}
+
+#[inline]
+fn candidate(op: &OperatingPoint, fuel_rate_gps: f64) -> Candidate {
+    Candidate {
+        fuel_rate_gps,
+        battery_power_w: op.battery_power_w,
+        wheel_force_n: op.wheel_force,
+        wheel_force_demand_n: op.wheel_force_demand,
+        demand_met: op.demand_met,
+        feasible: feasible(&op),
+    }
 }
 
 impl PowertrainModel for Powertrain {
@@ -31,14 +44,7 @@ impl PowertrainModel for Powertrain {
         soc: f64,
     ) -> Candidate {
         let op = self.operating_point(speed_mps, gear, torque_demand_nm, em_torque_nm, soc);
-        Candidate {
-            fuel_rate_gps: op.fuel_rate_gps,
-            battery_power_w: op.battery_power_w,
-            wheel_force_n: op.wheel_force,
-            wheel_force_demand_n: op.wheel_force_demand,
-            demand_met: op.demand_met,
-            feasible: feasible(&op),
-        }
+        candidate(&op, op.fuel_rate_gps)
     }
 
     /// The plant's `arbitration = hold` fixes the engine at each step start.
@@ -78,6 +84,135 @@ impl PowertrainModel for Powertrain {
         }
         let t = self.em_torque_for_input_torque(gear, torque_demand_nm);
         Some(t + 1e-10 + 1e-12 * t.abs())
+    }
+
+    /// The correction's ρ scales the EM's reduction-gear efficiency (the EM's torque at the wheels, motoring ×ρ and
+    /// generating ÷ρ); its fuel residual is added wherever the engine runs.
+    fn corrected(&self, correction: &PlantCorrection) -> Option<Box<dyn PowertrainModel + Send>> {
+        Some(Box::new(CorrectedPowertrain::new(self, correction)))
+    }
+
+    fn engine_point(
+        &self,
+        speed_mps: f64,
+        gear: u8,
+        torque_demand_nm: f64,
+        em_torque_nm: f64,
+        soc: f64,
+    ) -> Option<(f64, f64, f64)> {
+        let op = self.operating_point(speed_mps, gear, torque_demand_nm, em_torque_nm, soc);
+        op.engine_on
+            .then_some((op.engine_speed, op.engine_torque, op.fuel_rate_gps))
+    }
+}
+
+/// Our powertrain with a learner's correction of the plant ([`PlantCorrection`]): what the `supervisor` acts on
+/// where its model does not describe the plant.
+#[derive(Debug, Clone)]
+pub struct CorrectedPowertrain {
+    pt: Powertrain,
+    correction: PlantCorrection,
+}
+
+impl CorrectedPowertrain {
+    /// `base` with `correction`, ρ applied to `base`'s own EM gear efficiency.
+    pub fn new(base: &Powertrain, correction: &PlantCorrection) -> Self {
+        let mut params = base.params.clone();
+        params.em_mech_efficiency *= correction.em_effectiveness;
+        CorrectedPowertrain {
+            pt: Powertrain::new(params, base.maps.clone()),
+            correction: *correction,
+        }
+    }
+
+    pub fn correction(&self) -> &PlantCorrection {
+        &self.correction
+    }
+}
+
+impl PowertrainModel for CorrectedPowertrain {
+    fn select_gear(&self, speed_mps: f64, current_gear: u8) -> u8 {
+        PowertrainModel::select_gear(&self.pt, speed_mps, current_gear)
+    }
+
+    fn evaluate(
+        &self,
+        speed_mps: f64,
+        gear: u8,
+        torque_demand_nm: f64,
+        em_torque_nm: f64,
+        soc: f64,
+    ) -> Candidate {
+        let op = self
+            .pt
+            .operating_point(speed_mps, gear, torque_demand_nm, em_torque_nm, soc);
+        let fuel = if op.engine_on {
+            op.fuel_rate_gps
+                + self.correction.bounded_fuel_residual(
+                    op.engine_speed,
+                    op.engine_torque,
+                    op.fuel_rate_gps,
+                )
+        } else {
+            op.fuel_rate_gps
+        };
+        candidate(&op, fuel)
+    }
+
+    fn holds_engine(&self) -> bool {
+        PowertrainModel::holds_engine(&self.pt)
+    }
+
+    fn engine_torque_left(
+        &self,
+        gear: u8,
+        torque_demand_nm: f64,
+        em_torque_nm: f64,
+    ) -> Option<f64> {
+        PowertrainModel::engine_torque_left(&self.pt, gear, torque_demand_nm, em_torque_nm)
+    }
+
+    fn em_torque_leaving(
+        &self,
+        gear: u8,
+        torque_demand_nm: f64,
+        engine_torque_nm: f64,
+    ) -> Option<f64> {
+        PowertrainModel::em_torque_leaving(&self.pt, gear, torque_demand_nm, engine_torque_nm)
+    }
+
+    fn engine_full_load(&self, speed_mps: f64, gear: u8) -> Option<f64> {
+        PowertrainModel::engine_full_load(&self.pt, speed_mps, gear)
+    }
+
+    fn electric_torque(&self, speed_mps: f64, gear: u8, torque_demand_nm: f64) -> Option<f64> {
+        PowertrainModel::electric_torque(&self.pt, speed_mps, gear, torque_demand_nm)
+    }
+
+    /// A correction replaces this one (it is of the plant, estimated against the uncorrected model's ρ = 1).
+    fn corrected(&self, correction: &PlantCorrection) -> Option<Box<dyn PowertrainModel + Send>> {
+        let mut base = self.pt.params.clone();
+        base.em_mech_efficiency /= self.correction.em_effectiveness;
+        let base = Powertrain::new(base, self.pt.maps.clone());
+        Some(Box::new(CorrectedPowertrain::new(&base, correction)))
+    }
+
+    fn engine_point(
+        &self,
+        speed_mps: f64,
+        gear: u8,
+        torque_demand_nm: f64,
+        em_torque_nm: f64,
+        soc: f64,
+    ) -> Option<(f64, f64, f64)> {
+        PowertrainModel::engine_point(
+            &self.pt,
+            speed_mps,
+            gear,
+            torque_demand_nm,
+            em_torque_nm,
+            soc,
+        )
     }
 }
 

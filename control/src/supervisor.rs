@@ -60,6 +60,7 @@ use crate::engine_search::{Choice, EngineTorqueSearch, DEFAULT_ITERATIONS};
 use crate::error::ControlError;
 use crate::learning::WarmStart;
 use crate::pecms::{DemandPredictor, PecmsParams};
+use crate::plant_estimate::PlantEstimate;
 use crate::reward::RewardParams;
 use crate::rng::SplitMix64;
 
@@ -89,6 +90,11 @@ pub struct SupervisorConfig {
     pub em_max_nm: f64,
     /// Points inside the step at which the ECMS warm start prices a margin.
     pub anticipation_points: usize,
+    /// Learn a correction of the model from the plant's measured fuel and battery power
+    /// ([`crate::plant_estimate`]) and act on the corrected model. Files written before it existed learned
+    /// without it and read as `false`.
+    #[serde(default)]
+    pub learn_plant: bool,
 }
 
 impl Default for SupervisorConfig {
@@ -110,6 +116,7 @@ impl Default for SupervisorConfig {
             em_min_nm: -100.0,
             em_max_nm: 250.0,
             anticipation_points: 5,
+            learn_plant: true,
         }
     }
 }
@@ -309,6 +316,20 @@ struct Decision {
     action: u32,
     /// The law's factor of the step: the price of its battery energy.
     factor: f64,
+    /// The step's start as the plant-estimate records need it.
+    start: StepStart,
+}
+
+/// A decision's operating conditions at its step's start.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct StepStart {
+    speed_mps: f64,
+    demand_nm: f64,
+    soc: f64,
+    gear: u8,
+    command_nm: f64,
+    /// The choice drives electrically (engine off, demand positive).
+    electric: bool,
 }
 
 /// What a run recorded, applied by [`Supervisor::learn`].
@@ -340,6 +361,10 @@ pub struct Supervisor {
     warm: Vec<(f64, u64)>,
     factor: f64,
     episode_cost_g: f64,
+    /// What it has learned of the plant ([`crate::plant_estimate`]).
+    estimate: PlantEstimate,
+    /// The plant's gear at the last observation, 0 when the controller does not read it.
+    observed_gear: u8,
 }
 
 /// Capacity of a run's records reserved up front, so that a step never allocates on the shipped cycles (WLTC: 1800
@@ -389,6 +414,8 @@ impl Supervisor {
             experience: Vec::with_capacity(RESERVED_STEPS),
             warm: vec![(0.0, 0); cells],
             episode_cost_g: 0.0,
+            estimate: PlantEstimate::default(),
+            observed_gear: 0,
         })
     }
 
@@ -444,6 +471,8 @@ impl Supervisor {
         self.pending = None;
         self.experience.clear();
         self.episode_cost_g = 0.0;
+        self.estimate.begin_run();
+        self.observed_gear = 0;
         if run == SupervisorRun::EcmsWarm {
             self.warm.iter_mut().for_each(|c| *c = (0.0, 0));
         }
@@ -481,7 +510,9 @@ impl Supervisor {
     }
 
     /// The command for the coming step from the observation at its start; `fuel_rate_gps` and `battery_power_w`
-    /// are the means over the step that just ended (they close the previous decision).
+    /// are the means over the step that just ended (they close the previous decision); `gear` is the plant's gear
+    /// where the controller reads it, 0 where it does not (the model's shift schedule then estimates it).
+    #[allow(clippy::too_many_arguments)]
     pub fn step(
         &mut self,
         model: &dyn PowertrainModel,
@@ -490,18 +521,36 @@ impl Supervisor {
         soc: f64,
         fuel_rate_gps: f64,
         battery_power_w: f64,
+        gear: u8,
     ) -> f64 {
-        self.close(fuel_rate_gps, battery_power_w);
+        self.observed_gear = gear;
+        self.close(
+            model,
+            fuel_rate_gps,
+            battery_power_w,
+            speed_mps,
+            torque_demand_nm,
+        );
+        self.search.observe_gear(gear);
         let factor = self.update_factor(soc);
         let (v, d) = (speed_mps, torque_demand_nm);
         let trend = d - self.prev_demand.unwrap_or(d);
         let choice = self.base_choice(model, v, d, soc, factor);
         self.prev_demand = Some(d);
+        let mut start = StepStart {
+            speed_mps: v,
+            demand_nm: d,
+            soc,
+            gear: self.search.gear(),
+            command_nm: choice.torque_nm,
+            electric: choice.engine_off && d > 0.0,
+        };
         if !(choice.engine_off && d > 0.0) {
             self.pending = Some(Decision {
                 state: u32::MAX,
                 action: 0,
                 factor,
+                start,
             });
             return choice.torque_nm;
         }
@@ -519,12 +568,14 @@ impl Supervisor {
                 self.price_margins(model, s, v, d, soc, choice.torque_nm, trend, factor)
             }
         };
+        start.command_nm = choice.torque_nm + self.config.margins_nm[a];
         self.pending = Some(Decision {
             state: s as u32,
             action: a as u32,
             factor,
+            start,
         });
-        choice.torque_nm + self.config.margins_nm[a]
+        start.command_nm
     }
 
     /// The base's choice at the observation: adaptive ECMS through the search; where the plant holds the engine
@@ -551,7 +602,11 @@ impl Supervisor {
             .search
             .choose(model, p.speed_mps, p.torque_demand_nm, soc, &priced);
         let g_pred = self.search.gear();
-        let g_now = model.select_gear(v, g_pred);
+        let g_now = if self.observed_gear > 0 {
+            self.observed_gear
+        } else {
+            model.select_gear(v, g_pred)
+        };
         match model.engine_torque_left(g_pred, p.torque_demand_nm, c.torque_nm) {
             Some(engine) if engine > 0.0 => Choice {
                 torque_nm: model
@@ -616,9 +671,26 @@ impl Supervisor {
         best.0
     }
 
-    /// Close the pending decision with the step means just measured.
-    fn close(&mut self, fuel_rate_gps: f64, battery_power_w: f64) {
+    /// Close the pending decision with the step means just measured and the speed and demand at the step's end.
+    fn close(
+        &mut self,
+        model: &dyn PowertrainModel,
+        fuel_rate_gps: f64,
+        battery_power_w: f64,
+        speed_end_mps: f64,
+        demand_end_nm: f64,
+    ) {
         if let Some(p) = self.pending.take() {
+            if self.config.learn_plant && self.run != SupervisorRun::Greedy {
+                self.observe_plant(
+                    model,
+                    &p.start,
+                    fuel_rate_gps,
+                    battery_power_w,
+                    speed_end_mps,
+                    demand_end_nm,
+                );
+            }
             let cost = self.cost_g(p.factor, fuel_rate_gps, battery_power_w);
             self.episode_cost_g += cost;
             if p.state != u32::MAX && matches!(self.run, SupervisorRun::Explore { .. }) {
@@ -631,15 +703,96 @@ impl Supervisor {
         }
     }
 
+    /// What a training step tells of the plant ([`crate::plant_estimate`]): only traction steps that stay in the
+    /// model's gear, since a step that brakes or shifts is not the operating point the model priced. An electric
+    /// step the plant drove without fuel compares the battery power measured with the model's for the same demand
+    /// (the EM then met the driver's demand alone, at both ends of the step); an engine-on step compares the fuel
+    /// rate with the model's at the engine point of the step (its two ends averaged: the engine torque the plant
+    /// holds, or the command it holds, at the end's speed and demand).
+    fn observe_plant(
+        &mut self,
+        model: &dyn PowertrainModel,
+        s: &StepStart,
+        fuel_rate_gps: f64,
+        battery_power_w: f64,
+        v1: f64,
+        d1: f64,
+    ) {
+        let (v0, d0, g) = (s.speed_mps, s.demand_nm, s.gear);
+        let g1 = if self.observed_gear > 0 {
+            self.observed_gear
+        } else {
+            model.select_gear(v1, g)
+        };
+        if !(d0 > 0.0 && d1 > 0.0) || g1 != g {
+            return;
+        }
+        let dt = self.reward.dt_s;
+        if s.electric && fuel_rate_gps == 0.0 {
+            let power = |v: f64, d: f64| {
+                model
+                    .electric_torque(v, g, d)
+                    .map(|t| model.evaluate(v, g, d, t, s.soc).battery_power_w)
+            };
+            if let (Some(p0), Some(p1)) = (power(v0, d0), power(v1, d1)) {
+                self.estimate
+                    .observe_electric(0.5 * (p0 + p1), battery_power_w, dt);
+            }
+        } else if !s.electric && fuel_rate_gps > 0.0 {
+            let Some((w0, t0, f0)) = model.engine_point(v0, g, d0, s.command_nm, s.soc) else {
+                return;
+            };
+            let end_command = if model.holds_engine() {
+                model.em_torque_leaving(g, d1, t0).unwrap_or(s.command_nm)
+            } else {
+                s.command_nm
+            };
+            if let Some((w1, t1, f1)) = model.engine_point(v1, g, d1, end_command, s.soc) {
+                self.estimate.observe_fuel(
+                    0.5 * (w0 + w1),
+                    0.5 * (t0 + t1),
+                    0.5 * (f0 + f1),
+                    fuel_rate_gps,
+                );
+            }
+        }
+    }
+
     /// End of the run: the last step's means close its decision. Returns the decisions recorded.
-    pub fn finish(&mut self, fuel_rate_gps: f64, battery_power_w: f64) -> usize {
-        self.close(fuel_rate_gps, battery_power_w);
+    pub fn finish(
+        &mut self,
+        model: &dyn PowertrainModel,
+        fuel_rate_gps: f64,
+        battery_power_w: f64,
+        speed_end_mps: f64,
+        demand_end_nm: f64,
+    ) -> usize {
+        self.close(
+            model,
+            fuel_rate_gps,
+            battery_power_w,
+            speed_end_mps,
+            demand_end_nm,
+        );
         self.experience.len()
+    }
+
+    /// What it has learned of the plant.
+    pub fn estimate(&self) -> &PlantEstimate {
+        &self.estimate
+    }
+
+    /// Replace the plant estimate (a file's).
+    pub fn set_estimate(&mut self, estimate: PlantEstimate) {
+        self.estimate = estimate;
     }
 
     /// Apply the run's records to the table: the visit-count average of every exploration experience, or the
     /// model's prices of the ECMS start. Returns the number of updates.
     pub fn learn(&mut self) -> u64 {
+        if self.config.learn_plant && self.run != SupervisorRun::Greedy {
+            self.estimate.end_run();
+        }
         match self.run {
             SupervisorRun::Greedy => 0,
             SupervisorRun::EcmsWarm => {

@@ -23,6 +23,7 @@ use crate::error::ControlError;
 use crate::learning::WarmStart;
 use crate::pecms::PecmsParams;
 use crate::persist::write_atomic;
+use crate::plant_estimate::PlantEstimate;
 use crate::supervisor::{MarginTable, SupervisorConfig};
 
 pub const FORMAT: &str = "hevsim-supervisor";
@@ -42,6 +43,8 @@ pub struct SupervisorState {
     /// Cell updates applied in all.
     pub updates: u64,
     pub table: MarginTable,
+    /// What it learned of the plant (the neutral estimate in files written before it existed).
+    pub estimate: PlantEstimate,
 }
 
 impl SupervisorState {
@@ -63,6 +66,7 @@ impl SupervisorState {
             iteration: 0,
             updates: 0,
             table,
+            estimate: PlantEstimate::default(),
         }
     }
 }
@@ -90,6 +94,8 @@ struct File {
     iteration: u64,
     updates: u64,
     rows: Vec<Row>,
+    #[serde(default)]
+    estimate: PlantEstimate,
 }
 
 fn finite(x: f64) -> Option<f64> {
@@ -128,6 +134,7 @@ pub fn to_json(st: &SupervisorState) -> Result<String, String> {
         iteration: st.iteration,
         updates: st.updates,
         rows,
+        estimate: st.estimate.clone(),
     };
     serde_json::to_string_pretty(&f).map_err(|e| e.to_string())
 }
@@ -204,7 +211,11 @@ pub fn from_json(text: &str) -> Result<SupervisorState, String> {
         table.values[i * na..(i + 1) * na].copy_from_slice(&r.values);
         table.visits[i * na..(i + 1) * na].copy_from_slice(&r.visits);
     }
+    f.estimate
+        .validate()
+        .map_err(|e| format!("estimate: {e}"))?;
     Ok(SupervisorState {
+        estimate: f.estimate,
         config: f.config,
         law: f.law,
         predictor: f.predictor,

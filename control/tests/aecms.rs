@@ -41,6 +41,7 @@ fn run(pt: &Powertrain, cycle: &DriveCycle, steps: usize, soc0: f64, ctrl: &mut 
                 soc,
                 fuel_rate,
                 battery_power: p_bat,
+                gear: 0,
             })
             .unwrap();
         let op = pt.evaluate(v, gear, demand, cmd, brake, soc, dt);

@@ -104,6 +104,7 @@ impl Mdp {
             soc: 0.6,
             fuel_rate,
             battery_power: 0.0,
+            gear: 0,
         }
     }
 

@@ -36,6 +36,7 @@ fn obs(v_mps: f64, torque: f64, fuel: f64, pbat: f64) -> Observation {
         soc: 0.6,
         fuel_rate: fuel,
         battery_power: pbat,
+        gear: 0,
     }
 }
 
@@ -84,6 +85,7 @@ impl ToyPlant {
             soc: self.soc,
             fuel_rate: self.fuel_gps,
             battery_power: self.pbat_w,
+            gear: 0,
         }
     }
 

@@ -16,6 +16,7 @@ fn step_does_not_allocate() {
             soc: 0.6,
             fuel_rate: 0.5,
             battery_power: 1000.0 * (k as f64 * 0.2).cos(),
+            gear: 0,
         })
         .collect();
     let mut c = Controller::new(Settings::default()).unwrap();

@@ -39,6 +39,7 @@ fn observations(n: usize) -> Vec<Observation> {
                 soc: 0.6 + 0.02 * (k as f64 / 50.0).sin(),
                 fuel_rate: 0.3,
                 battery_power: 1000.0,
+                gear: 0,
             }
         })
         .collect()

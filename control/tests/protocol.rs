@@ -58,6 +58,7 @@ impl ToyPlant {
             soc: self.soc,
             fuel_rate: self.fuel_gps,
             battery_power: self.pbat_w,
+            gear: 0,
         }
     }
 
@@ -122,6 +123,7 @@ fn step_semantics_record_previous_action_with_this_steps_means() {
         soc: 0.6,
         fuel_rate: fuel,
         battery_power: p,
+        gear: 0,
     };
     // first step: fuel/battery ignored, no reward yet
     ctrl.step(&o(0.0, 0.0, 99.0, 99.0)).unwrap();
@@ -571,6 +573,7 @@ fn invalid_settings_and_inputs_name_the_culprit() {
         soc: -5.0,
         fuel_rate: 0.0,
         battery_power: 0.0,
+        gear: 0,
     };
     assert!(c.step(&huge).is_ok());
 }

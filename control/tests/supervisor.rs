@@ -99,6 +99,7 @@ impl Bench {
                 o.soc,
                 o.fuel_rate,
                 o.battery_power,
+                0,
             );
             out.commands.push(cmd);
             out.observed.push((o.vehicle_speed, o.torque_demand, o.soc));
@@ -106,7 +107,13 @@ impl Bench {
             plant.step(t, 1.0, v0, v1 - v0, cmd).unwrap();
         }
         let o = plant.outputs();
-        sup.finish(o.fuel_rate, o.battery_power);
+        sup.finish(
+            &model,
+            o.fuel_rate,
+            o.battery_power,
+            o.vehicle_speed,
+            o.torque_demand,
+        );
         out.fuel_g = o.fuel_mass;
         out.soc_final = o.soc;
         out

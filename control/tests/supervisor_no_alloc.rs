@@ -21,6 +21,7 @@ fn supervisor_step_does_not_allocate() {
             soc: 0.6 + 0.05 * (k as f64 * 0.002).sin(),
             fuel_rate: 0.5,
             battery_power: 1000.0 * (k as f64 * 0.2).cos(),
+            gear: 0,
         })
         .collect();
     for warm_start in [WarmStart::Cold, WarmStart::Ecms] {

@@ -62,6 +62,7 @@ fn obs(speed: f64, demand: f64, fuel_rate: f64, battery_power: f64) -> Observati
         soc: 0.6,
         fuel_rate,
         battery_power,
+        gear: 0,
     }
 }
 

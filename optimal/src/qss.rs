@@ -237,6 +237,7 @@ impl LoopPlant for QssPlant<'_> {
                 soc: self.soc,
                 fuel_rate: self.prev_fuel_rate,
                 battery_power: self.prev_battery_power,
+                gear: 0,
             };
         }
         let last = self.steps.steps.last();
@@ -250,6 +251,7 @@ impl LoopPlant for QssPlant<'_> {
                 .last()
                 .map_or(0.0, |f| f / last.map_or(1.0, |s| s.dt)),
             battery_power: 0.0,
+            gear: 0,
         }
     }
 

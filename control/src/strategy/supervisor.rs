@@ -29,7 +29,11 @@ use crate::supervisor_file::{self, SupervisorState};
 pub struct SupervisorStrategy {
     sup: Supervisor,
     state: SupervisorState,
+    /// The model it was given (the nominal vehicle).
     model: Box<dyn PowertrainModel + Send>,
+    /// The model with the learned correction of the plant, built at each run's start; `None` while the correction
+    /// changes nothing (or the model takes none).
+    corrected: Option<Box<dyn PowertrainModel + Send>>,
     learning: LearningMode,
     path: Option<PathBuf>,
     sync: bool,
@@ -77,6 +81,7 @@ impl SupervisorStrategy {
             sup,
             state,
             model,
+            corrected: None,
             learning,
             path: qtable_path,
             sync: qtable_sync,
@@ -116,6 +121,13 @@ impl Strategy for SupervisorStrategy {
             };
             self.sup.set_table(self.state.table.clone())?;
         }
+        self.sup.set_estimate(self.state.estimate.clone());
+        let correction = self.state.estimate.correction;
+        self.corrected = if self.state.config.learn_plant && !correction.is_identity() {
+            self.model.corrected(&correction)
+        } else {
+            None
+        };
         let iteration = self.state.iteration + 1;
         let (kind, run) = if train {
             let run = run_of(&self.state.config, self.state.warm_start, iteration);
@@ -129,20 +141,23 @@ impl Strategy for SupervisorStrategy {
             (RunKind::SupervisorEvaluation, SupervisorRun::Greedy)
         };
         let rng = SplitMix64::for_run(self.state.seed, iteration);
-        self.sup.begin(&*self.model, run, rng);
+        let model = self.corrected.as_deref().unwrap_or(&*self.model);
+        self.sup.begin(model, run, rng);
         self.run = Some((kind, run, if train { iteration } else { 0 }));
         Ok(kind)
     }
 
     #[inline]
     fn act(&mut self, obs: &Observation, _state: u32) -> Action {
+        let model = self.corrected.as_deref().unwrap_or(&*self.model);
         let torque_nm = self.sup.step(
-            &*self.model,
+            model,
             obs.vehicle_speed,
             obs.torque_demand,
             obs.soc,
             obs.fuel_rate,
             obs.battery_power,
+            obs.gear,
         );
         Action {
             index: 0,
@@ -154,7 +169,14 @@ impl Strategy for SupervisorStrategy {
     fn record(&mut self, _transition: Transition) {}
 
     fn observe_final(&mut self, obs: &Observation) {
-        self.sup.finish(obs.fuel_rate, obs.battery_power);
+        let model = self.corrected.as_deref().unwrap_or(&*self.model);
+        self.sup.finish(
+            model,
+            obs.fuel_rate,
+            obs.battery_power,
+            obs.vehicle_speed,
+            obs.torque_demand,
+        );
     }
 
     fn finish_episode(&mut self) -> Result<RunOutcome, ControlError> {
@@ -168,6 +190,7 @@ impl Strategy for SupervisorStrategy {
         let n = self.sup.learn();
         let mut next = self.state.clone();
         next.table = self.sup.table().clone();
+        next.estimate = self.sup.estimate().clone();
         next.iteration += 1;
         next.updates += n;
         let mut saved = false;
