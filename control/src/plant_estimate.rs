@@ -195,8 +195,8 @@ impl PlantEstimate {
         let err = y - self
             .correction
             .fuel_residual(engine_speed_rad_s, engine_torque_nm);
-        for i in 0..N {
-            self.correction.fuel[i] += pphi[i] / denom * err;
+        for (c, g) in self.correction.fuel.iter_mut().zip(pphi) {
+            *c += g / denom * err;
         }
         for i in 0..N {
             for j in 0..N {

@@ -24,7 +24,7 @@ fn candidate(op: &OperatingPoint, fuel_rate_gps: f64) -> Candidate {
         wheel_force_n: op.wheel_force,
         wheel_force_demand_n: op.wheel_force_demand,
         demand_met: op.demand_met,
-        feasible: feasible(&op),
+        feasible: feasible(op),
     }
 }
 

@@ -55,6 +55,7 @@ struct Parameters {
     supervisor_epsilon_last_iteration: i32,
     supervisor_search_iterations: i32,
     supervisor_warm_visits: i32,
+    supervisor_learn_plant: bool,
     reals: Reals,
     /// The learning-configuration Reals ([`PRESET_REALS`]) the importer set since instantiation.
     explicit: Vec<u32>,
@@ -276,6 +277,7 @@ impl ControllerFmu {
                 "supervisor_search_iterations",
                 p.supervisor_search_iterations,
             )? as usize,
+            learn_plant: p.supervisor_learn_plant,
             ..SupervisorConfig::default()
         };
         c.validate().map_err(|e| e.to_string())?;
@@ -378,11 +380,18 @@ impl Model for ControllerFmu {
             vr::SUPERVISOR_EPSILON_LAST_ITERATION => self.p.supervisor_epsilon_last_iteration,
             vr::SUPERVISOR_SEARCH_ITERATIONS => self.p.supervisor_search_iterations,
             vr::SUPERVISOR_WARM_VISITS => self.p.supervisor_warm_visits,
+            vr::GEAR => i32::from(self.p.reals.obs.gear),
             _ => pt::get_integer(&self.powertrain, r).unwrap_or(0),
         }
     }
 
     fn set_integer(&mut self, r: u32, v: i32) -> Result<(), String> {
+        if r == vr::GEAR {
+            self.p.reals.obs.gear = u8::try_from(v).ok().filter(|&g| g <= 16).ok_or(format!(
+                "gear = {v}: must be 0 (not read) or a gear number 1..16"
+            ))?;
+            return Ok(());
+        }
         let field = match r {
             vr::SEED => Some(&mut self.p.seed),
             vr::SUPERVISOR_EPSILON_LAST_ITERATION => {
@@ -411,6 +420,7 @@ impl Model for ControllerFmu {
             vr::ECMS_ELECTRIC_CANDIDATE => self.p.ecms_electric_candidate,
             vr::AECMS_ELECTRIC_CANDIDATE => self.p.aecms_electric_candidate,
             vr::QTABLE_SYNC => self.p.qtable_sync,
+            vr::SUPERVISOR_LEARN_PLANT => self.p.supervisor_learn_plant,
             _ => false,
         }
     }
@@ -420,6 +430,7 @@ impl Model for ControllerFmu {
             vr::ECMS_ELECTRIC_CANDIDATE => self.p.ecms_electric_candidate = v,
             vr::AECMS_ELECTRIC_CANDIDATE => self.p.aecms_electric_candidate = v,
             vr::QTABLE_SYNC => self.p.qtable_sync = v,
+            vr::SUPERVISOR_LEARN_PLANT => self.p.supervisor_learn_plant = v,
             _ => return Err(format!("Boolean value reference {r} is not settable")),
         }
         Ok(())

@@ -20,6 +20,8 @@ variables! {
             .desc("Engine fuel rate over the step that just ended (reward of the previous action)"),
         BATTERY_POWER = 4 => Var::real("battery_power").input().unit("W").start_real(0.0).range(-1e7, 1e7)
             .desc("Battery power (positive = discharge) over the step that just ended"),
+        GEAR = 5 => Var::integer("gear").input().start_integer(0).range(0.0, 16.0)
+            .desc("The plant's engaged gear (1-based), where the controller reads it; 0 = not connected (the model's shift schedule estimates it). The supervisor's model uses it"),
         EM_TORQUE_CMD = 10 => Var::real("em_torque_cmd").output().unit("N.m")
             .desc("EM torque command for the coming step"),
         REWARD = 11 => Var::real("reward").output().desc("Reward of the previous action (paper eq. 28)"),
@@ -102,6 +104,8 @@ variables! {
             .desc("supervisor: golden-section iterations of its ECMS search over the EM command (then one parabolic step)"),
         SUPERVISOR_WARM_VISITS = 333 => Var::integer("supervisor_warm_visits").parameter().start_integer(5).min(0.0)
             .desc("supervisor: visits the ECMS warm start's model prices count as"),
+        SUPERVISOR_LEARN_PLANT = 334 => Var::boolean("supervisor_learn_plant").parameter().start_boolean(true)
+            .desc("supervisor: learn a correction of the model (the EM's effect at the engine shaft, the engine's fuel rate) from the measured fuel rate and battery power, and act on the corrected model"),
     }
 }
 

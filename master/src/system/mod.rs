@@ -108,6 +108,8 @@ struct ControllerVars {
     seed: u32,
     /// `qtable_sync` (Boolean parameter), when the controller has it.
     qtable_sync: Option<u32>,
+    /// `gear` (Integer input), when the controller reads the plant's gear.
+    gear: Option<u32>,
 }
 
 fn controller_vars(md: &ParsedModelDescription, fmu: &Path) -> Result<ControllerVars> {
@@ -154,6 +156,9 @@ fn controller_vars(md: &ParsedModelDescription, fmu: &Path) -> Result<Controller
         qtable_sync: connections::find_typed(md, "qtable_sync", &[par], ScalarType::Boolean)
             .ok()
             .map(|v| v.value_reference),
+        gear: connections::find_typed(md, "gear", &[Causality::Input], ScalarType::Integer)
+            .ok()
+            .map(|v| v.value_reference),
     })
 }
 
@@ -183,6 +188,9 @@ pub struct Wiring {
     has_distance: bool,
     /// The road load of the drive-quality ratings: our plant's with the parameters the system sets.
     pub road: hevsim_powertrain::drive_quality::RoadLoad,
+    /// (plant, controller) value references of the gear, read and passed on at every step, when the plant's gear
+    /// is connected as an Integer and the controller reads one.
+    pub gear_link: Option<(u32, u32)>,
 }
 
 impl Wiring {
@@ -385,6 +393,12 @@ impl LoadedSystem {
             columns.push(n.to_string());
             integer_columns.push(false);
         }
+        let gear_link = match (wiring.get(idx::GEAR), ctrl.gear) {
+            (Some(c), Some(cvr)) if c.ty == ScalarType::Integer && c.scale.is_identity() => {
+                Some((c.vr, cvr))
+            }
+            _ => None,
+        };
         let has_fuel_mass = wiring.get(idx::FUEL_MASS).is_some();
         let has_distance = wiring.get(idx::DISTANCE).is_some();
         let options = instance_options(spec.verbose);
@@ -408,6 +422,7 @@ impl LoadedSystem {
                 ctrl,
                 plant_params,
                 controller_params,
+                gear_link,
                 recorded,
                 columns,
                 integer_columns,
@@ -683,7 +698,13 @@ impl System {
     fn set_controller_inputs(&mut self) -> Result<(), FmiError> {
         let v = &self.values;
         let inputs = CONTROLLER_INPUTS.map(|s| v[s]);
-        self.controller.set_real(&self.w.ctrl.inputs, &inputs)
+        self.controller.set_real(&self.w.ctrl.inputs, &inputs)?;
+        if let Some((pvr, cvr)) = self.w.gear_link {
+            let mut g = [0];
+            self.plant.get_integer(&[pvr], &mut g)?;
+            self.controller.set_integer(&[cvr], &g)?;
+        }
+        Ok(())
     }
 
     #[inline]
