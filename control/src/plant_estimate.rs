@@ -48,6 +48,10 @@ pub const EFFECTIVENESS_RANGE: (f64, f64) = (0.6, 1.4);
 /// Electric steps below this predicted battery power \[W\] are not used for ρ: the EM's no-load loss dominates
 /// them, and the ratio says little of the torque.
 const MIN_ELECTRIC_POWER_W: f64 = 2_000.0;
+/// A run whose measured electric energy is within this fraction of the model's leaves ρ where it is: on the plant
+/// the model describes, what happens inside a step (the demand and speed change, the EM's power is convex in its
+/// torque) puts the ratio about 1 % above 1, which is not an error of the EM's effect.
+const RATIO_DEAD_BAND: f64 = 0.02;
 /// Electric battery energy \[J\] a run must have measured before ρ moves.
 const MIN_ELECTRIC_ENERGY_J: f64 = 200_000.0;
 
@@ -113,6 +117,9 @@ pub struct PlantEstimate {
     pub correction: PlantCorrection,
     /// The previous run's (ρ, measured / predicted electric battery energy), for the secant step.
     pub previous_ratio: Option<(f64, f64)>,
+    /// The last training run's measured / predicted electric energy (how well the model now predicts).
+    #[serde(default)]
+    pub last_ratio: Option<f64>,
     /// The fuel fit's inverse-information matrix, row-major.
     pub fuel_covariance: [f64; FUEL_FEATURES * FUEL_FEATURES],
     /// Samples the fuel fit has taken.
@@ -137,6 +144,7 @@ impl Default for PlantEstimate {
         PlantEstimate {
             correction: PlantCorrection::default(),
             previous_ratio: None,
+            last_ratio: None,
             fuel_covariance: cov,
             fuel_samples: 0,
             electric_samples: 0,
@@ -215,6 +223,11 @@ impl PlantEstimate {
         }
         let rho = self.correction.em_effectiveness;
         let ratio = self.run_measured_j / self.run_predicted_j;
+        self.electric_samples += self.run_electric_steps;
+        self.last_ratio = Some(ratio);
+        if (ratio - 1.0).abs() <= RATIO_DEAD_BAND {
+            return false;
+        }
         // The model's electric battery power falls as ρ rises (less EM torque for the same demand), so the ratio
         // rises with ρ; r(ρ) = 1 is sought. The first step assumes r ∝ ρ; later ones use the slope between the last
         // two runs.
@@ -228,7 +241,6 @@ impl PlantEstimate {
         let (lo, hi) = EFFECTIVENESS_RANGE;
         let next = next.clamp(lo, hi);
         self.previous_ratio = Some((rho, ratio));
-        self.electric_samples += self.run_electric_steps;
         self.correction.em_effectiveness = next;
         next != rho
     }

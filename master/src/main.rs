@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use hevsim::commands::{self, bench, evaluate, optimal, simulate, sweep, train};
+use hevsim::commands::{self, bench, evaluate, mismatch, optimal, simulate, sweep, train};
 use hevsim::reproduce;
 
 /// Fixed-step (1 s) co-simulation of a plant FMU and the hevsim controller FMU on a drive cycle.
@@ -25,6 +25,8 @@ enum Command {
     Evaluate(evaluate::EvaluateArgs),
     /// The dynamic-programming bound on a cycle, replayed through the plant FMU: DIR/dp_controls.csv, DIR/summary.json
     Optimal(optimal::OptimalArgs),
+    /// Controllers on plants their model does not describe (no FMI): DIR/report.md, DIR/summary.json
+    Mismatch(mismatch::MismatchArgs),
     /// The paper's experiments end to end: DIR/report.md, DIR/summary.json, DIR/figures/
     Reproduce(reproduce::ReproduceArgs),
     /// Trainings and evaluations over settings x seeds x cycles, locally or on a Ray cluster: DIR/results.csv
@@ -50,6 +52,7 @@ fn main() -> ExitCode {
                 print!("{}", sweep::describe(&o))
             }
         }),
+        Command::Mismatch(a) => mismatch::run(a).map(|r| println!("{}", mismatch::describe(&r))),
         Command::Reproduce(a) => reproduce::run(a).map(|_| ()),
         Command::Bench(a) => bench::run(a).map(|r| print!("{}", hevsim::bench::table(&r))),
         Command::Inspect { fmu } => hevsim::Fmu::load(fmu)

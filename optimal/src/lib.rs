@@ -15,6 +15,7 @@
 pub mod charge_balance;
 pub mod dp;
 pub mod economy;
+pub mod mismatch;
 pub mod qss;
 pub mod steps;
 

@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod evaluate;
+pub mod mismatch;
 pub mod optimal;
 pub mod simulate;
 pub mod sweep;
