@@ -25,6 +25,7 @@ use crate::error::ControlError;
 use crate::learning::WarmStart;
 use crate::pecms::PecmsParams;
 use crate::persist::write_atomic;
+use crate::plant_estimate::PlantEstimate;
 use crate::plant_record::PlantRecord;
 use crate::supervisor::{MarginTable, SupervisorConfig};
 
@@ -47,6 +48,8 @@ pub struct SupervisorState {
     pub table: MarginTable,
     /// The plant the table was learned on (`None`: unknown).
     pub plant: Option<PlantRecord>,
+    /// What it learned of the plant (the neutral estimate in files written before it existed).
+    pub estimate: PlantEstimate,
 }
 
 impl SupervisorState {
@@ -69,6 +72,7 @@ impl SupervisorState {
             updates: 0,
             table,
             plant: None,
+            estimate: PlantEstimate::default(),
         }
     }
 }
@@ -98,6 +102,8 @@ struct File {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     plant: Option<PlantRecord>,
     rows: Vec<Row>,
+    #[serde(default)]
+    estimate: PlantEstimate,
 }
 
 fn finite(x: f64) -> Option<f64> {
@@ -137,6 +143,7 @@ pub fn to_json(st: &SupervisorState) -> Result<String, String> {
         updates: st.updates,
         plant: st.plant.clone(),
         rows,
+        estimate: st.estimate.clone(),
     };
     serde_json::to_string_pretty(&f).map_err(|e| e.to_string())
 }
@@ -213,7 +220,11 @@ pub fn from_json(text: &str) -> Result<SupervisorState, String> {
         table.values[i * na..(i + 1) * na].copy_from_slice(&r.values);
         table.visits[i * na..(i + 1) * na].copy_from_slice(&r.visits);
     }
+    f.estimate
+        .validate()
+        .map_err(|e| format!("estimate: {e}"))?;
     Ok(SupervisorState {
+        estimate: f.estimate,
         config: f.config,
         law: f.law,
         predictor: f.predictor,
