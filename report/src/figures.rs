@@ -51,6 +51,20 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// An x tick's label: an integer axis prints integers (`500`, not `500.0`) and leaves ticks between integers
+/// unlabelled; any other axis prints plotters' usual shortest form.
+fn tick_label(x: f64, integer: bool) -> String {
+    if !integer {
+        return format!("{x}");
+    }
+    let r = x.round();
+    if (x - r).abs() <= 1e-9 * r.abs().max(1.0) {
+        format!("{}", r as i64)
+    } else {
+        String::new()
+    }
+}
+
 /// Lines (one per series) with an optional min-max band each.
 pub fn line_chart(
     path: &Path,
@@ -77,10 +91,17 @@ pub fn line_chart(
         .y_label_area_size(64)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(&e)?;
+    // Counts along x (iterations) are labelled as integers, and only at integer ticks.
+    let integer_x = series
+        .iter()
+        .flat_map(|s| s.x.iter())
+        .all(|x| x.fract() == 0.0);
+    let x_tick = move |x: &f64| tick_label(*x, integer_x);
     chart
         .configure_mesh()
         .x_desc(x_label)
         .y_desc(y_label)
+        .x_label_formatter(&x_tick)
         .draw()
         .map_err(&e)?;
     for (k, s) in series.iter().enumerate() {
@@ -392,6 +413,72 @@ mod tests {
         assert_eq!(s.y, vec![2.0, 3.0]);
         let band = s.band.unwrap();
         assert_eq!((band.lo, band.hi), (vec![1.0, 3.0], vec![3.0, 3.0]));
+    }
+
+    /// The text of every `<text>` element of an SVG.
+    fn svg_texts(svg: &str) -> Vec<String> {
+        svg.split("<text")
+            .skip(1)
+            .filter_map(|s| {
+                Some(
+                    s.split_once('>')?
+                        .1
+                        .split_once("</text>")?
+                        .0
+                        .trim()
+                        .to_string(),
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn iteration_axes_are_labelled_with_integers() {
+        let dir = tempfile::tempdir().unwrap();
+        for n in [5000usize, 200, 7] {
+            let x: Vec<f64> = (1..=n).map(|i| i as f64).collect();
+            let y: Vec<f64> = x.iter().map(|v| -1000.0 - v.ln()).collect();
+            let p = dir.path().join(format!("curve{n}.svg"));
+            line_chart(
+                &p,
+                "t",
+                "iteration",
+                "y",
+                &[Series {
+                    name: "s".into(),
+                    x,
+                    y,
+                    band: None,
+                }],
+            )
+            .unwrap();
+            let texts = svg_texts(&std::fs::read_to_string(&p).unwrap());
+            let ticks: Vec<&String> = texts
+                .iter()
+                .filter(|t| !t.is_empty() && t.chars().all(|c| c.is_ascii_digit() || c == '.'))
+                .collect();
+            // The y ticks are negative (a '-'), so the unsigned numbers are the x ticks.
+            let x_ticks: Vec<&&String> = ticks.iter().collect();
+            assert!(
+                x_ticks.iter().all(|t| !t.contains('.')),
+                "n = {n}: x ticks {ticks:?}"
+            );
+            assert!(x_ticks.len() >= 3, "n = {n}: x ticks {ticks:?}");
+            if n == 5000 {
+                assert!(texts.iter().any(|t| t == "1000"), "{texts:?}");
+                assert!(
+                    !texts.iter().any(|t| t == "1000.0" || t == "500.0"),
+                    "{texts:?}"
+                );
+            }
+            for t in &x_ticks {
+                let v: u64 = t.parse().unwrap();
+                assert!(v <= n as u64 + 1, "n = {n}: tick {v}");
+            }
+        }
+        assert_eq!(tick_label(500.0, true), "500");
+        assert_eq!(tick_label(2.5, true), "");
+        assert_eq!(tick_label(2.5, false), "2.5");
     }
 
     #[test]

@@ -13,8 +13,9 @@
 //!   --release`, the conformance suite's argument, state-machine, FMU-state and random call-sequence tests under
 //!   valgrind, the same suites, the thread suite and UDDS runs built for Windows and run under Wine against the
 //!   win64 DLLs (`platform::WINE_SUITES`; also the Q-table file's unit tests, `platform::WINE_UNIT_TESTS`), then
-//!   the pytest harness in tests/python against target/fmu. It installs what the Windows part needs when it is
-//!   missing (`platform::ensure_windows_toolchain`), so no test is skipped.
+//!   the pytest harness in tests/python against target/fmu. First it installs the system packages it needs
+//!   (valgrind, mingw-w64, wine64; `system_packages`, with sudo when not root) and the Rust target of the win64
+//!   binaries when they are missing, so no test is skipped; where it cannot install them it fails naming them.
 
 use hevsim_fmi2::ModelDescription;
 use std::io::Write;
@@ -22,6 +23,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
 mod platform;
+mod system_packages;
 use platform::{Platform, Platforms};
 
 struct FmuSpec {
@@ -280,8 +282,10 @@ fn python_env() -> Result<PathBuf, String> {
 }
 
 fn run_tests(pytest_args: &[String]) -> Result<(), String> {
-    let py = python_env()?;
+    // Before any work: a machine that lacks a system package and cannot install it fails here, naming it.
+    system_packages::ensure(&system_packages::test_packages())?;
     platform::ensure_windows_toolchain()?;
+    let py = python_env()?;
     build_fmus(false, Platforms::All)?;
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     // HEVSIM_PYTHON: the interpreter whose libpython the master loads for pythonfmu FMUs, and that builds them.

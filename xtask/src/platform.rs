@@ -12,7 +12,7 @@ use std::process::Command;
 /// The Rust target of the win64 binaries.
 pub const WINDOWS_TARGET: &str = "x86_64-pc-windows-gnu";
 /// The mingw-w64 C compiler that links them (and builds the Wine stand-in of the tests).
-const MINGW_GCC: &str = "x86_64-w64-mingw32-gcc";
+pub const MINGW_GCC: &str = "x86_64-w64-mingw32-gcc";
 /// Cargo's runner variable for that target, and the script that runs the Windows test binaries under Wine.
 pub const WINE_RUNNER_VAR: &str = "CARGO_TARGET_X86_64_PC_WINDOWS_GNU_RUNNER";
 pub const WINE_RUNNER: &str = "tests/conformance/wine/run.sh";
@@ -119,7 +119,7 @@ impl Platforms {
     }
 }
 
-fn on_path(program: &str) -> bool {
+pub fn on_path(program: &str) -> bool {
     std::env::var_os("PATH")
         .is_some_and(|paths| std::env::split_paths(&paths).any(|d| d.join(program).is_file()))
 }
@@ -152,12 +152,12 @@ fn windows_toolchain_missing() -> Option<String> {
     (!missing.is_empty()).then(|| format!("{} {verb} not installed", missing.join(" and ")))
 }
 
-fn wine_installed() -> bool {
+pub fn wine_installed() -> bool {
     on_path("wine64") || Path::new("/usr/lib/wine/wine64").is_file()
 }
 
-/// Installs what building and testing the win64 binaries needs and is missing: the Rust target (rustup), and
-/// Debian's mingw-w64 and wine64 (apt-get, as CI installs valgrind), so that `cargo xtask test` never skips them.
+/// Adds the Rust target of the win64 binaries when it is missing (rustup, no root needed); the Debian packages
+/// (mingw-w64, Wine) are installed with the others by [`crate::system_packages`].
 pub fn ensure_windows_toolchain() -> Result<(), String> {
     if !rust_target_installed() {
         eprintln!("xtask test: installing the Rust target {WINDOWS_TARGET}");
@@ -165,29 +165,5 @@ pub fn ensure_windows_toolchain() -> Result<(), String> {
             |e| format!("{e}; the win64 FMU binaries need the Rust target {WINDOWS_TARGET}"),
         )?;
     }
-    let mut packages = Vec::new();
-    if !on_path(MINGW_GCC) {
-        packages.push("gcc-mingw-w64-x86-64");
-    }
-    if !wine_installed() {
-        packages.push("wine64");
-    }
-    if packages.is_empty() {
-        return Ok(());
-    }
-    eprintln!("xtask test: installing {} with apt-get", packages.join(" "));
-    let quiet = |c: &mut Command| -> Result<(), String> {
-        super::run(c.env("DEBIAN_FRONTEND", "noninteractive")).map_err(|e| {
-            format!(
-                "{e}; the win64 tests need the Debian packages {} (install them, then run again)",
-                packages.join(" ")
-            )
-        })
-    };
-    quiet(Command::new("apt-get").args(["update", "-qq"]))?;
-    quiet(
-        Command::new("apt-get")
-            .args(["install", "-y", "-qq"])
-            .args(&packages),
-    )
+    Ok(())
 }

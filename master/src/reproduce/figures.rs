@@ -88,7 +88,7 @@ pub fn all(r: &Results, system: &SystemArgs, out: &Path) -> Result<Vec<Figure>> 
         )];
         for config in &r.configs {
             runs.push((
-                format!("Q-learning ({config}, ECMS start)"),
+                learned_run_name(config),
                 out.join("eval")
                     .join(config)
                     .join("ecms")
@@ -115,6 +115,22 @@ pub fn all(r: &Results, system: &SystemArgs, out: &Path) -> Result<Vec<Figure>> 
     }
     Ok(o.into_figures())
 }
+
+/// The name of a configuration's learned controller (ECMS start) in figure titles: the supervisor's sets are the
+/// `supervisor` strategy, every other configuration is Q-learning.
+pub fn learned_run_name(config: &str) -> String {
+    let l = super::learner(config);
+    if l.strategy == "supervisor" {
+        let cycles = l.cycle.to_uppercase().replace(',', ", ");
+        format!("supervisor ({config}, trained on {cycles}, ECMS start)")
+    } else {
+        format!("Q-learning ({config}, ECMS start)")
+    }
+}
+
+/// The y label of the learning curves: they plot the 0.30-corrected economy (one greedy run per evaluation), while
+/// the report's tables rank on the charge-balanced one; the axis says which.
+pub const LEARNING_CURVE_Y_LABEL: &str = "0.30-corrected mpg (not charge-balanced)";
 
 fn learning_curves(r: &Results, sets: &RunSet, o: &mut FigureList) -> Result<()> {
     for config in &r.configs {
@@ -148,7 +164,7 @@ fn learning_curves(r: &Results, sets: &RunSet, o: &mut FigureList) -> Result<()>
             &p,
             &format!("Learning ({config}): greedy policy"),
             "iteration",
-            "corrected mpg",
+            LEARNING_CURVE_Y_LABEL,
             &mpg,
         )
         .map_err(err)?;
@@ -199,4 +215,59 @@ fn initial_table(
             .map_err(|e| Error::new(e.to_string()))?;
     }
     Ok(file)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_supervisor_time_series_is_titled_as_the_supervisor() {
+        assert_eq!(
+            learned_run_name("supervisor"),
+            "supervisor (supervisor, trained on UDDS, ECMS start)"
+        );
+        assert_eq!(
+            learned_run_name("supervisor-mix"),
+            "supervisor (supervisor-mix, trained on UDDS, HWFET, WLTC, ECMS start)"
+        );
+        assert_eq!(
+            learned_run_name("learning"),
+            "Q-learning (learning, ECMS start)"
+        );
+        // The title as the figure writes it into the SVG.
+        let dir = tempfile::tempdir().unwrap();
+        let csv = dir.path().join("timeseries.csv");
+        let mut text = String::from(
+            "time,speed_ref,vehicle_speed,soc,fuel_rate,fuel_mass,torque_demand,em_torque,engine_torque\n",
+        );
+        for t in 0..20 {
+            let v = t as f64 * 0.5;
+            text.push_str(&format!(
+                "{t},{v},{v},0.6,0.3,{},50,20,30\n",
+                0.3 * t as f64
+            ));
+        }
+        std::fs::write(&csv, text).unwrap();
+        let ts = read_csv(&csv).unwrap();
+        let svg = dir.path().join("ts.svg");
+        time_series_figure(
+            &ts,
+            &format!("UDDS: {}", learned_run_name("supervisor")),
+            &svg,
+        )
+        .unwrap();
+        let svg = std::fs::read_to_string(&svg).unwrap();
+        assert!(
+            svg.contains("UDDS: supervisor (supervisor, trained on UDDS, ECMS start)"),
+            "the title names the supervisor"
+        );
+        assert!(!svg.contains("Q-learning"), "not Q-learning");
+    }
+
+    #[test]
+    fn the_learning_curve_axis_says_which_economy() {
+        assert!(LEARNING_CURVE_Y_LABEL.contains("0.30-corrected"));
+        assert!(LEARNING_CURVE_Y_LABEL.contains("not charge-balanced"));
+    }
 }
