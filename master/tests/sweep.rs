@@ -316,3 +316,50 @@ evaluate = ["short.csv"]
     assert_eq!(rows.len(), 3);
     assert!(rows[1].contains(",aecms,"), "{}", rows[1]);
 }
+
+#[test]
+fn an_unknown_strategy_or_learning_configuration_or_a_missing_cycle_file_is_refused() {
+    let cases: [(&str, &str, &[&str]); 5] = [
+        (
+            "[axes]\nstrategy = [\"qlearning\", \"qlerning\"]",
+            "unknown strategy",
+            &["\"qlerning\"", "qlearning", "supervisor"],
+        ),
+        (
+            "[axes]\nlearning_config = [\"paper\", \"lerning\"]",
+            "unknown learning configuration",
+            &["\"lerning\"", "paper", "learning"],
+        ),
+        (
+            "[axes]\ncycle = [\"short.csv\", \"nowhere.csv\"]",
+            "missing training cycle",
+            &["nowhere.csv", "no such file"],
+        ),
+        (
+            "evaluate = [\"short.csv\", \"gone.csv\"]",
+            "missing evaluation cycle",
+            &["gone.csv", "no such file"],
+        ),
+        (
+            "strategy = \"ecmss\"",
+            "unknown strategy in the base",
+            &["\"ecmss\"", "ecms"],
+        ),
+    ];
+    for (section, what, needles) in cases {
+        let base = "[base]\ncycle = \"short.csv\"\niterations = 20\n";
+        let text = if section.starts_with("[axes]") {
+            format!("{base}{section}\n")
+        } else {
+            format!("{base}{section}\n[axes]\nseed = [1, 2]\n")
+        };
+        let (dir, file) = setup(&text, "bad.toml");
+        let out = dir.path().join("out");
+        let e = hevsim_err(&["sweep", s(&file), "--out", s(&out), "--quiet"]);
+        for n in needles {
+            assert!(e.contains(n), "{what}: {n:?} not in {e}");
+        }
+        assert!(e.contains("bad.toml"), "{what}: the file is named: {e}");
+        assert!(point_dirs(&out).is_empty(), "{what}: work was done");
+    }
+}
