@@ -46,8 +46,7 @@
 //!     and, at each step, every action the model reports feasible (and meeting the demand, if any does) moves
 //!     Q(s,a) towards `r_model / (1 - gamma)` as a running mean over the visit counts (no TD update from that run).
 //!
-//!   How each preset performs on the shipped vehicle is measured, not stated here: `hevsim reproduce` (README,
-//!   *Reproducing the paper*).
+//!   How each preset performs on the shipped vehicle is measured, not stated here: `hevsim reproduce` (docs/reproduce.md).
 //!
 //! Every field stays overridable; the new fields default to the paper's behaviour, so files written before they
 //! existed load as `paper` tables.

@@ -23,7 +23,7 @@ use crate::reward::RewardParams;
 
 /// Golden-section iterations after the two initial points, followed by one parabolic step: at most 2 + 8 + 1
 /// evaluations of the engine-on range and 3 candidates of their own per step. Each evaluation costs the step about
-/// as much as one operating point of the grid; more iterations buy hundredths of a percent of economy for a longer step (README, "The `supervisor`
+/// as much as one operating point of the grid; more iterations buy hundredths of a percent of economy for a longer step (docs/controller.md, "The `supervisor`
 /// strategy").
 pub const DEFAULT_ITERATIONS: usize = 8;
 

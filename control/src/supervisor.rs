@@ -23,7 +23,7 @@
 //! - **State**: the vehicle speed (bins [`SupervisorConfig::speed_edges_mps`]) and the torque demand
 //!   (bins [`SupervisorConfig::demand_edges_nm`]) at the step start. SOC is not in the state: the reward prices
 //!   charge at the adaptive law's `s(t)`, which carries the SOC. The demand's trend, SOC bins, finer speed bins and
-//!   offsets on engine-on steps or on the equivalence factor do not pay on the shipped vehicle (README): an
+//!   offsets on engine-on steps or on the equivalence factor do not pay on the shipped vehicle (docs/supervisor.md): an
 //!   offset's effect on a step's cost drowns in the spread of rewards inside a state bin.
 //! - **Action**: the margin \[N.m\] added to the electric torque ([`SupervisorConfig::margins_nm`]); the first
 //!   margin, 0, is ECMS's own choice.
@@ -530,7 +530,7 @@ impl Supervisor {
     /// The base's choice at the observation: adaptive ECMS through the search; where the plant holds the engine
     /// over the step, at the predictor's demand for the step, keeping the engine torque chosen there (the EM takes
     /// the rest of the observed demand), as predictive adaptive ECMS does. Where the plant holds the EM command,
-    /// the prediction is not used (predictive adaptive ECMS loses there, README).
+    /// the prediction is not used (predictive adaptive ECMS loses there, docs/controller.md).
     fn base_choice(
         &mut self,
         model: &dyn PowertrainModel,

@@ -223,7 +223,7 @@ impl DpSolution {
     /// The supervisor's EM command \[N.m\] for each 1 s step `[t_k, t_k+1]`, to feed a plant that holds the EM
     /// command over the step (`arbitration = follow`). In a forward plant the driver's demand is not the cycle's
     /// exact demand, so there the engine takes up the difference; a plant that holds the engine instead
-    /// (`arbitration = hold`) is better given [`Self::engine_torque_nm`] (README, "The bound and the reference").
+    /// (`arbitration = hold`) is better given [`Self::engine_torque_nm`] (docs/validity.md, "The bound and the reference").
     pub fn em_torque_schedule(&self) -> Vec<f64> {
         self.em_torque_nm.clone()
     }

@@ -1,5 +1,5 @@
 //! Every constant of the plant, with the values of the paper's Table 1 and our documented defaults for what the paper
-//! leaves open (README, "Plant parameters"). Each field is an FMU parameter of the same name.
+//! leaves open (docs/plant.md, the parameter table). Each field is an FMU parameter of the same name.
 
 use crate::units::GASOLINE_LHV_J_PER_KG;
 use serde::{Deserialize, Serialize};

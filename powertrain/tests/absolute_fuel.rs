@@ -1,5 +1,5 @@
 //! Absolute fuel use of the plant against values derived here, independently of the plant's code: the road load,
-//! gear, engine speed and torque come from the documented parameters (README, plant section), and the fuel rate
+//! gear, engine speed and torque come from the documented parameters (docs/plant.md, the parameter table), and the fuel rate
 //! from data/maps/engine_fuel_map_grid.csv read and interpolated bilinearly by this file (not by `maps`). A fuel
 //! map read or scaled wrongly, a wrong gear, ratio, efficiency or road-load term moves the plant's fuel away from
 //! these figures by more than the tolerances argued below.
@@ -10,7 +10,7 @@ use hevsim_powertrain::params::Arbitration;
 use hevsim_powertrain::{DriveCycle, PlantParams};
 use std::f64::consts::PI;
 
-// The documented parameters (README, "The plant"), written out rather than taken from `PlantParams::default()`:
+// The documented parameters (docs/plant.md, the parameter table), written out rather than taken from `PlantParams::default()`:
 // `documented_defaults` checks that the plant's defaults are these.
 const MASS: f64 = 1636.0;
 const DRAG_COEFFICIENT: f64 = 0.30;

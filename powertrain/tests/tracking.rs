@@ -1,6 +1,6 @@
 //! The driver PI with the baseline rule-based split follows the shipped cycles within 2 mph at every communication
 //! point, with a largest error below 1 mph, in both torque-arbitration modes, when fed the reference at t and its
-//! slope over [t, t+1] (ARCHITECTURE.md step semantics): what the README states.
+//! slope over [t, t+1] (ARCHITECTURE.md step semantics): what docs/plant.md states.
 
 mod common;
 use common::*;

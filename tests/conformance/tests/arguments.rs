@@ -2,7 +2,7 @@
 //! references, wrong types, NaN and infinity, values outside the declared [min, max], parameters after
 //! initialisation, bad step sizes and communication points, bad fmi2Instantiate arguments, bad log categories,
 //! unsupported functions and the status functions. Expected (FMI 2.0 and the export layer's documented contract,
-//! README "FMI conventions"): fmi2Error with a message naming the function and the problem, no crash, and the state
+//! docs/platforms.md "FMI conventions"): fmi2Error with a message naming the function and the problem, no crash, and the state
 //! and values unchanged, so the importer can correct the call and go on.
 
 use hevsim_conformance::*;

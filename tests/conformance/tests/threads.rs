@@ -1,5 +1,5 @@
 //! Several instances of each FMU stepped concurrently from different threads give the same results, bit for bit,
-//! as the same runs done one after the other: the instances share no mutable state (README "FMI conventions":
+//! as the same runs done one after the other: the instances share no mutable state (docs/platforms.md "FMI conventions":
 //! several instances per process are independent).
 
 use hevsim_conformance::*;
