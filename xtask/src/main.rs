@@ -16,8 +16,10 @@
 //!   --release`, the conformance suite's argument, state-machine, FMU-state and random call-sequence tests under
 //!   valgrind, the same suites, the thread suite and UDDS runs built for Windows and run under Wine against the
 //!   win64 DLLs (`platform::WINE_SUITES`; also the Q-table file's unit tests, `platform::WINE_UNIT_TESTS`), then
-//!   the pytest harness in tests/python against target/fmu and the wheel of `cargo xtask wheel`. It installs what the Windows part needs when it is
-//!   missing (`platform::ensure_windows_toolchain`), so no test is skipped.
+//!   the pytest harness in tests/python against target/fmu and the wheel of `cargo xtask wheel`. First it installs
+//!   the system packages it needs (valgrind, mingw-w64, wine64; `system_packages`, with sudo when not root) and the
+//!   Rust target of the win64 binaries when they are missing, so no test is skipped; where it cannot install them
+//!   it fails naming them.
 //! - `cargo xtask test --rl` (or `HEVSIM_RL=1 cargo xtask test`): also installs tests/python/requirements-rl.txt
 //!   (stable-baselines3 and torch, several GB, kept out of the default run) and runs the deep-RL smoke test, which
 //!   tests/python/conftest.py collects only then.
@@ -28,6 +30,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
 mod platform;
+mod system_packages;
 use platform::{Platform, Platforms};
 
 struct FmuSpec {
@@ -363,6 +366,8 @@ fn run_tests(args: &[String]) -> Result<(), String> {
     // `--rl` (or HEVSIM_RL=1): the deep-RL requirements and smoke test too; every other argument goes to pytest.
     let rl = args.iter().any(|a| a == "--rl") || std::env::var("HEVSIM_RL").is_ok_and(|v| v == "1");
     let pytest_args: Vec<&String> = args.iter().filter(|a| *a != "--rl").collect();
+    // Before any work: a machine that lacks a system package and cannot install it fails here, naming it.
+    system_packages::ensure(&system_packages::test_packages())?;
     let py = python_env()?;
     if rl {
         rl_env(&py)?;
