@@ -65,6 +65,22 @@ impl Candidate {
     }
 }
 
+/// An operating point as a learner records it ([`PowertrainModel::probe`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Probe {
+    pub engine_on: bool,
+    /// rad/s, N.m (0 when off).
+    pub engine_speed: f64,
+    pub engine_torque: f64,
+    /// g/s.
+    pub fuel_rate_gps: f64,
+    /// rad/s, N.m: the EM's shaft.
+    pub em_speed: f64,
+    pub em_torque: f64,
+    /// W, positive = discharge.
+    pub battery_power_w: f64,
+}
+
 /// How a considered candidate ranks (selection rules 2-4; rule 5 compares torques).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Score {
@@ -142,16 +158,16 @@ pub trait PowertrainModel {
         None
     }
 
-    /// The engine's operating point at a split, for a learner's records: (speed \[rad/s\], torque \[N.m\], fuel
-    /// rate \[g/s\] without any fuel correction), `None` when the engine is off or the model does not say.
-    fn engine_point(
+    /// The operating point at a split without any learned correction, for a learner's records; `None` when the
+    /// model does not say.
+    fn probe(
         &self,
         _speed_mps: f64,
         _gear: u8,
         _torque_demand_nm: f64,
         _em_torque_nm: f64,
         _soc: f64,
-    ) -> Option<(f64, f64, f64)> {
+    ) -> Option<Probe> {
         None
     }
 }
@@ -201,15 +217,15 @@ impl<T: PowertrainModel + ?Sized> PowertrainModel for Box<T> {
     fn corrected(&self, correction: &PlantCorrection) -> Option<Box<dyn PowertrainModel + Send>> {
         (**self).corrected(correction)
     }
-    fn engine_point(
+    fn probe(
         &self,
         speed_mps: f64,
         gear: u8,
         torque_demand_nm: f64,
         em_torque_nm: f64,
         soc: f64,
-    ) -> Option<(f64, f64, f64)> {
-        (**self).engine_point(speed_mps, gear, torque_demand_nm, em_torque_nm, soc)
+    ) -> Option<Probe> {
+        (**self).probe(speed_mps, gear, torque_demand_nm, em_torque_nm, soc)
     }
 }
 

@@ -44,7 +44,7 @@ pub use config::{AlphaSchedule, EcmsWarm, ExperienceFilter, QConfig, StateSpace,
 pub use controller::{
     Controller, EpisodeSummary, LearningMode, Observation, RunKind, Settings, Status,
 };
-pub use ecms::{Candidate, Ecms, PowertrainModel};
+pub use ecms::{Candidate, Ecms, PowertrainModel, Probe};
 pub use error::ControlError;
 pub use learning::{Episode, LearningState, NextRun, Policy, RunPlan, WarmStart};
 pub use pecms::{DemandPredictor, PecmsParams, Prediction, PredictiveEcms};

@@ -23,8 +23,12 @@
 //!   (`[1, ω, P, P²]` scaled, the engine on): a friction offset growing with speed, an indicated efficiency and its
 //!   curvature. Forgetting (λ) lets the fit follow ρ as it moves.
 //!
-//! What the model cannot be corrected for from these signals (another shift schedule, whose gear the controller
-//! does not read) stays for the margins the supervisor learns on top.
+//! What these signals cannot tell apart stays: a lossier EM (more battery power for the same torque) looks like a
+//! weaker one on electric steps and moves ρ. Fitting the EM's losses on engine-on steps as well was tried: under
+//! `hold` the EM follows the driver inside the step, and the step mean predicted from its two ends missed the
+//! measured one by about 8 % even on the plant the model describes, so that fit misled ρ and the search and was
+//! left out. Another shift schedule is removed from the mismatch where the controller reads the plant's gear;
+//! where it does not, the margins the supervisor learns on top are what is left.
 //!
 //! The correction is frozen over a run (the model the run acts on is built once at its start, so a step never
 //! allocates); the estimate learns from every training run, and a run with learning off uses the file's.

@@ -1,7 +1,7 @@
 //! ECMS's model of the vehicle is the physics crate's quasi-static powertrain: the same maps, limits and split as the
 //! plant, so ECMS evaluates each candidate exactly as the plant will apply it.
 
-use crate::ecms::{Candidate, PowertrainModel};
+use crate::ecms::{Candidate, PowertrainModel, Probe};
 use crate::plant_estimate::PlantCorrection;
 use hevsim_powertrain::params::Arbitration;
 use hevsim_powertrain::powertrain::{OperatingPoint, Powertrain};
@@ -92,17 +92,24 @@ impl PowertrainModel for Powertrain {
         Some(Box::new(CorrectedPowertrain::new(self, correction)))
     }
 
-    fn engine_point(
+    fn probe(
         &self,
         speed_mps: f64,
         gear: u8,
         torque_demand_nm: f64,
         em_torque_nm: f64,
         soc: f64,
-    ) -> Option<(f64, f64, f64)> {
+    ) -> Option<Probe> {
         let op = self.operating_point(speed_mps, gear, torque_demand_nm, em_torque_nm, soc);
-        op.engine_on
-            .then_some((op.engine_speed, op.engine_torque, op.fuel_rate_gps))
+        Some(Probe {
+            engine_on: op.engine_on,
+            engine_speed: op.engine_speed,
+            engine_torque: op.engine_torque,
+            fuel_rate_gps: op.fuel_rate_gps,
+            em_speed: op.em_speed,
+            em_torque: op.em_torque,
+            battery_power_w: op.battery_power_w,
+        })
     }
 }
 
@@ -197,15 +204,15 @@ impl PowertrainModel for CorrectedPowertrain {
         Some(Box::new(CorrectedPowertrain::new(&base, correction)))
     }
 
-    fn engine_point(
+    fn probe(
         &self,
         speed_mps: f64,
         gear: u8,
         torque_demand_nm: f64,
         em_torque_nm: f64,
         soc: f64,
-    ) -> Option<(f64, f64, f64)> {
-        PowertrainModel::engine_point(
+    ) -> Option<Probe> {
+        PowertrainModel::probe(
             &self.pt,
             speed_mps,
             gear,

@@ -739,22 +739,32 @@ impl Supervisor {
                     .observe_electric(0.5 * (p0 + p1), battery_power_w, dt);
             }
         } else if !s.electric && fuel_rate_gps > 0.0 {
-            let Some((w0, t0, f0)) = model.engine_point(v0, g, d0, s.command_nm, s.soc) else {
+            let Some(a) = model.probe(v0, g, d0, s.command_nm, s.soc) else {
                 return;
             };
+            if !a.engine_on {
+                return;
+            }
             let end_command = if model.holds_engine() {
-                model.em_torque_leaving(g, d1, t0).unwrap_or(s.command_nm)
+                model
+                    .em_torque_leaving(g, d1, a.engine_torque)
+                    .unwrap_or(s.command_nm)
             } else {
                 s.command_nm
             };
-            if let Some((w1, t1, f1)) = model.engine_point(v1, g, d1, end_command, s.soc) {
-                self.estimate.observe_fuel(
-                    0.5 * (w0 + w1),
-                    0.5 * (t0 + t1),
-                    0.5 * (f0 + f1),
-                    fuel_rate_gps,
-                );
+            let Some(b) = model.probe(v1, g, d1, end_command, s.soc) else {
+                return;
+            };
+            if !b.engine_on {
+                return;
             }
+            let mid = |x: f64, y: f64| 0.5 * (x + y);
+            self.estimate.observe_fuel(
+                mid(a.engine_speed, b.engine_speed),
+                mid(a.engine_torque, b.engine_torque),
+                mid(a.fuel_rate_gps, b.fuel_rate_gps),
+                fuel_rate_gps,
+            );
         }
     }
 

@@ -66,35 +66,82 @@ impl Variant {
     }
 }
 
-/// The built-in variants, the nominal plant first. Each changes one thing by an amount such a vehicle has.
+/// A map set of `data/maps-variants/` (their README.md says how each was derived), embedded so that the suite runs
+/// from the binary alone.
+fn embedded_variant_maps(folder: &str) -> Arc<Maps> {
+    macro_rules! files {
+        ($dir:literal) => {
+            |f: &str| -> &'static str {
+                match f {
+                    "battery_cell.csv" => include_str!(concat!(
+                        "../../data/maps-variants/",
+                        $dir,
+                        "/battery_cell.csv"
+                    )),
+                    "em_efficiency_map.csv" => include_str!(concat!(
+                        "../../data/maps-variants/",
+                        $dir,
+                        "/em_efficiency_map.csv"
+                    )),
+                    "em_max_torque.csv" => include_str!(concat!(
+                        "../../data/maps-variants/",
+                        $dir,
+                        "/em_max_torque.csv"
+                    )),
+                    "engine_fuel_map_grid.csv" => include_str!(concat!(
+                        "../../data/maps-variants/",
+                        $dir,
+                        "/engine_fuel_map_grid.csv"
+                    )),
+                    "engine_full_load.csv" => include_str!(concat!(
+                        "../../data/maps-variants/",
+                        $dir,
+                        "/engine_full_load.csv"
+                    )),
+                    _ => "",
+                }
+            }
+        };
+    }
+    let text: fn(&str) -> &'static str = match folder {
+        "other-engine" => files!("other-engine"),
+        _ => files!("other-em"),
+    };
+    // The variant folders hold the same files as data/maps; a file missing there is a build of a broken tree.
+    Arc::new(
+        Maps::from_texts(|f| Ok(text(f).to_string()))
+            .unwrap_or_else(|e| panic!("data/maps-variants/{folder}: {e}")),
+    )
+}
+
+/// The built-in variants, the nominal plant first. Each changes one thing by an amount such a vehicle has
+/// (docs/mismatch.md gives the grounds); the names are those of `examples/mismatch.toml`, which runs the same
+/// plants through the FMUs.
 pub fn builtin_variants() -> Vec<Variant> {
     let mut aged_engine = Maps::embedded();
     for z in aged_engine.engine_fuel.z.iter_mut() {
         *z *= AGED_ENGINE_FUEL_FACTOR;
     }
-    let aged_engine = Variant {
-        name: "aged-engine".into(),
-        grounds: format!(
-            "the same engine after wear and deposits: {:.0} % more fuel at every speed and torque",
-            100.0 * (AGED_ENGINE_FUEL_FACTOR - 1.0)
-        ),
+    let with_maps = |name: &str, grounds: &str, maps: Arc<Maps>| Variant {
+        name: name.to_string(),
+        grounds: grounds.to_string(),
         params: PlantParams::default(),
-        maps: Arc::new(aged_engine),
+        maps,
     };
     vec![
         Variant::of("nominal", "the plant the controller's model describes", |_| {}),
         Variant::of(
-            "em-gear-0.90",
+            "em_mech_090",
             "a lossier EM reduction gear (0.90 instead of 0.97): a cheaper gear set, or a worn one",
             |p| p.em_mech_efficiency = 0.90,
         ),
         Variant::of(
-            "transmission-0.90",
+            "transmission_090",
             "a lossier transmission (0.90 instead of 0.95): another gearbox, or cold oil",
             |p| p.transmission_efficiency = 0.90,
         ),
         Variant::of(
-            "shift-2400-1100",
+            "shift_2400_1100",
             "another shift calibration: up at 2400 rpm and down at 1100 rpm (an economy schedule) instead of 3000 / 1300",
             |p| {
                 p.shift_up_speed = 2400.0;
@@ -102,9 +149,12 @@ pub fn builtin_variants() -> Vec<Variant> {
             },
         ),
         Variant::of(
-            "aged-pack",
-            "a pack at the end of its life: 80 % of its capacity (5.2 Ah cells instead of 6.5 Ah)",
-            |p| p.cell_capacity = 5.2,
+            "aged_pack",
+            "a pack past its end of life: 4.0 Ah cells instead of 6.5 Ah and 1.5 times the resistance",
+            |p| {
+                p.cell_capacity = 4.0;
+                p.battery_resistance_scale = 1.5;
+            },
         ),
         Variant::of(
             "combined",
@@ -115,17 +165,32 @@ pub fn builtin_variants() -> Vec<Variant> {
                 p.cell_capacity = 4.0;
             },
         ),
-        aged_engine,
+        with_maps(
+            "aged_engine",
+            &format!(
+                "the same engine after wear and deposits: {:.0} % more fuel at every speed and torque",
+                100.0 * (AGED_ENGINE_FUEL_FACTOR - 1.0)
+            ),
+            Arc::new(aged_engine),
+        ),
+        with_maps(
+            "other_engine",
+            "another engine (data/maps-variants/other-engine: an older engine by its Willans line, more friction and 8 % lower indicated efficiency)",
+            embedded_variant_maps("other-engine"),
+        ),
+        with_maps(
+            "other_em",
+            "another EM (data/maps-variants/other-em: an induction machine with the same torque envelope)",
+            embedded_variant_maps("other-em"),
+        ),
         Variant::of(
-            "payload-300kg",
+            "payload_300kg",
             "four passengers and luggage: 300 kg more mass",
             |p| p.mass += 300.0,
         ),
-        Variant::of(
-            "grade-2pct",
-            "a 2 % climb over the whole cycle",
-            |p| p.road_grade = 0.02f64.atan(),
-        ),
+        Variant::of("grade_002", "a 0.02 rad climb over the whole cycle", |p| {
+            p.road_grade = 0.02
+        }),
     ]
 }
 

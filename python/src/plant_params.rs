@@ -66,6 +66,18 @@ pub fn set(p: &mut PlantParams, name: &str, value: &ParamValue) -> Result<(), St
         (VarType::Integer, ParamValue::Real(x)) if x.fract() == 0.0 && x.is_finite() => {
             set(p, name, &ParamValue::Integer(*x as i64))
         }
+        // The environment drives the shipped component maps: the plant FMU's own folder parameter has nothing to
+        // point at here, so only its default (the shipped maps) is accepted.
+        (VarType::String, ParamValue::Text(s)) if var.vr == table::vr::MAPS_DIR => {
+            if s.is_empty() {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{name} = {s:?}: the Python environment drives the shipped component maps; a plant with other \
+                     maps runs as HevPlant.fmu with this parameter (or in `hevsim mismatch`)"
+                ))
+            }
+        }
         (VarType::String, ParamValue::Text(s)) => pt::set_string(p, var.vr, s)
             .ok_or_else(|| format!("internal: parameter {name} has no binding"))?,
         (ty, v) => Err(format!(
@@ -106,6 +118,12 @@ mod tests {
             assert_eq!(one(var.name, v), Ok(PlantParams::default()), "{}", var.name);
         }
         assert!(names().contains(&"mass") && names().contains(&"arbitration"));
+    }
+
+    #[test]
+    fn another_maps_folder_is_refused_naming_it() {
+        let e = one("maps_dir", ParamValue::Text("/elsewhere".into())).unwrap_err();
+        assert!(e.contains("maps_dir") && e.contains("/elsewhere"), "{e}");
     }
 
     #[test]
