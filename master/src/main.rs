@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use hevsim::commands::{self, bench, evaluate, optimal, simulate, sweep, train};
+use hevsim::commands::{self, bench, evaluate, export_ssp, optimal, simulate, sweep, train};
 use hevsim::reproduce;
 
 /// Fixed-step (1 s) co-simulation of a plant FMU and the hevsim controller FMU on a drive cycle.
@@ -31,6 +31,8 @@ enum Command {
     Sweep(sweep::SweepArgs),
     /// Master overhead per step against a no-FMI floor, and the wall time of a training
     Bench(bench::BenchArgs),
+    /// The system as an SSP archive (SystemStructure.ssd, the FMUs, the parameter set) for other SSP tools
+    ExportSsp(export_ssp::ExportSspArgs),
     /// Print an FMU's model description summary
     Inspect {
         /// The .fmu file
@@ -52,6 +54,7 @@ fn main() -> ExitCode {
         }),
         Command::Reproduce(a) => reproduce::run(a).map(|_| ()),
         Command::Bench(a) => bench::run(a).map(|r| print!("{}", hevsim::bench::table(&r))),
+        Command::ExportSsp(a) => export_ssp::run(a).map(|p| println!("{}", p.display())),
         Command::Inspect { fmu } => hevsim::Fmu::load(fmu)
             .map(|f| print!("{}", f.description().summary()))
             .map_err(hevsim::Error::from),

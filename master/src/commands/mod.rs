@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod evaluate;
+pub mod export_ssp;
 pub mod optimal;
 pub mod simulate;
 pub mod sweep;
@@ -21,7 +22,7 @@ use crate::system::metrics::Metrics;
 use crate::system::params::split_assignment;
 use crate::system::recorder::Timeseries;
 use crate::system::reference::{self, ReferenceFeed};
-use crate::system::{ControllerSetup, LoadedSystem, SystemSpec, STEP};
+use crate::system::{ControllerSetup, LoadedSystem, Order, SystemSpec, STEP};
 
 /// The FMUs and their connections, common to every command.
 #[derive(Debug, Clone, Default, Args)]
@@ -36,9 +37,10 @@ pub struct SystemArgs {
     /// ours= to leave an optional signal unconnected. Repeatable; overrides the system file.
     #[arg(long = "map", value_name = "OURS=THEIRS[*FACTOR]")]
     pub map: Vec<String>,
-    /// System file: JSON (plant, controller, connections, plant_parameters, controller_parameters) or an SSP
-    /// SystemStructure .ssd (components and connections)
-    #[arg(long, value_name = "FILE.json|FILE.ssd")]
+    /// System file: JSON (plant, controller, connections, plant_parameters, controller_parameters), an SSP
+    /// SystemStructure .ssd (components, connections, parameter bindings) or an SSP archive .ssp (the .ssd with
+    /// the FMUs, as `hevsim export-ssp` writes it)
+    #[arg(long, value_name = "FILE.json|FILE.ssd|FILE.ssp")]
     pub system: Option<PathBuf>,
     /// Set a parameter before initialisation: plant.NAME=VALUE or controller.NAME=VALUE. Repeatable.
     #[arg(long = "set", value_name = "FMU.NAME=VALUE")]
@@ -46,22 +48,37 @@ pub struct SystemArgs {
     /// Print every FMU log message (by default only warnings; errors are quoted in the error message)
     #[arg(long)]
     pub verbose: bool,
+    /// Step order: gauss-seidel (controller first, its command over the same step) or jacobi (both step from the
+    /// previous transfer, as libcosim and fmpy's SSP master do: the command one step later, the reference v(t+h))
+    #[arg(long, value_enum, default_value = "gauss-seidel")]
+    pub order: Order,
 }
 
 impl SystemArgs {
     /// The system the flags (and the system file) describe.
     pub fn spec(&self) -> Result<SystemSpec> {
         let file = match &self.system {
-            Some(p) if !is_ssd(p) => Some((SystemFile::read(p)?, p.clone())),
+            Some(p) if !is_ssd(p) && !is_ssp(p) => Some((SystemFile::read(p)?, p.clone())),
+            _ => None,
+        };
+        let archive = match &self.system {
+            Some(p) if is_ssp(p) => Some(crate::system::ssp_archive::unpack(p)?),
             _ => None,
         };
         let mut mapping = Mapping::default();
         let mut plant_params = Vec::new();
         let mut controller_params = Vec::new();
         let (mut plant, mut controller) = (None, None);
-        if let Some(p) = self.system.as_ref().filter(|p| is_ssd(p)) {
-            let sys = crate::system::ssp::read(p)?;
+        let ssd = match (&archive, &self.system) {
+            (Some(a), _) => Some(a.ssd()),
+            (None, Some(p)) if is_ssd(p) => Some(p.clone()),
+            _ => None,
+        };
+        if let Some(p) = ssd {
+            let sys = crate::system::ssp::read(&p)?;
             mapping = sys.mapping;
+            plant_params = sys.plant_params;
+            controller_params = sys.controller_params;
             plant = Some(sys.plant);
             controller = Some(sys.controller);
         } else if let Some((f, path)) = &file {
@@ -93,6 +110,8 @@ impl SystemArgs {
             plant_params,
             controller_params,
             verbose: self.verbose,
+            order: self.order,
+            archive,
         })
     }
 }
@@ -118,6 +137,10 @@ pub fn strategy_names(learning_only: bool) -> clap::builder::PossibleValuesParse
 
 fn is_ssd(p: &Path) -> bool {
     p.extension().is_some_and(|e| e.eq_ignore_ascii_case("ssd"))
+}
+
+fn is_ssp(p: &Path) -> bool {
+    p.extension().is_some_and(|e| e.eq_ignore_ascii_case("ssp"))
 }
 
 /// Load the system and print its notes.
@@ -169,6 +192,8 @@ pub struct Summary {
     pub stop_time_s: f64,
     /// How speed_ref reached the plant: input_derivatives (v(t) + slope) or end_of_step (v(t+h)).
     pub reference_feeding: String,
+    /// The step order: gauss-seidel or jacobi.
+    pub order: String,
     pub plant: String,
     pub controller: String,
 }
@@ -227,6 +252,7 @@ pub fn run_once(sys: &LoadedSystem, req: &RunRequest) -> Result<Summary> {
         start_time_s: feed.t0,
         stop_time_s: feed.time(steps),
         reference_feeding: sys.wiring.feeding.as_str().to_string(),
+        order: sys.wiring.order.as_str().to_string(),
         plant: sys.plant_path().display().to_string(),
         controller: sys.controller_path().display().to_string(),
     };

@@ -1,4 +1,5 @@
-//! `hevsim simulate`: one run (learning off) of a plant and the controller on a cycle.
+//! `hevsim simulate`: one run (learning off, or one training episode on the warm start's table) of a plant and the
+//! controller on a cycle.
 
 use std::path::PathBuf;
 
@@ -23,6 +24,11 @@ pub struct SimulateArgs {
     /// Initial table when no --qtable is given (qlearning)
     #[arg(long, default_value = "cold", value_parser = ["cold", "ecms", "heuristic"])]
     pub warm_start: String,
+    /// Learning during the run: off, or train (the episode a training's first iteration runs on the table, as
+    /// the controller's start values ask: an exploration run on the warm start's table, not saved; not with
+    /// --qtable)
+    #[arg(long, default_value = "off", value_parser = ["off", "train"])]
+    pub learning: String,
     /// Output folder (timeseries.csv, summary.json)
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -48,6 +54,9 @@ pub fn run(args: &SimulateArgs) -> Result<Summary> {
             bail!("{}: no such Q-table file", q.display());
         }
     }
+    if args.learning == "train" && args.qtable.is_some() {
+        bail!("--learning train runs on the warm start's table and saves nothing: it takes no --qtable");
+    }
     let sys = load_system(&args.system)?;
     run_once_balanced(
         &sys,
@@ -56,7 +65,7 @@ pub fn run(args: &SimulateArgs) -> Result<Summary> {
             setup: ControllerSetup {
                 strategy: args.strategy.clone(),
                 warm_start: args.warm_start.clone(),
-                learning: "off".into(),
+                learning: args.learning.clone(),
                 seed: 1,
                 qtable_path: args
                     .qtable

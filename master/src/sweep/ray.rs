@@ -161,6 +161,7 @@ pub fn run(
     if system.verbose {
         args.push("--verbose".into());
     }
+    args.extend(["--order".to_string(), system.order.as_str().to_string()]);
     let job = Job {
         address,
         files,

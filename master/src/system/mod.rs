@@ -19,6 +19,12 @@
 //! (it closes the last transition of the episode and, when training, writes its Q-table file in fmi2Terminate),
 //! then the plant.
 //!
+//! With [`Order::Jacobi`] (`--order jacobi`) the step is the one of a Jacobi master (libcosim's fixed-step
+//! algorithm, fmpy's SSP master): both FMUs step from `t` with the values transferred after the previous step, so
+//! the plant applies the command the controller decided at `t - h` (over the first step, the controller's initial
+//! output) and gets `speed_ref = v(t+h)` held over the step. Only the plant's inputs change: the controller still
+//! sees the plant at `t`.
+//!
 //! One run is one episode. Between runs both instances are reset with fmi2Reset (cheap: the FMUs cache their maps
 //! per process) and every parameter is written again. A run that fails is abandoned with fmi2Reset, never
 //! fmi2Terminate, so the controller does not learn from (or save) a partial episode.
@@ -31,6 +37,7 @@ pub mod recorder;
 pub mod reference;
 pub mod signals;
 pub mod ssp;
+pub mod ssp_archive;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -77,6 +84,27 @@ pub mod run_kind {
 pub const PROTOCOL_PARAMETERS: [&str; 5] =
     ["strategy", "warm_start", "learning", "seed", "qtable_path"];
 
+/// The co-simulation order of a step (see the module documentation).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Order {
+    /// Controller first, its command applied over the same step; the reference `v(t)` with its slope when the plant
+    /// interpolates inputs.
+    #[default]
+    GaussSeidel,
+    /// Both step from the previous transfer: the command reaches the plant one step later, the reference is
+    /// `v(t+h)` held.
+    Jacobi,
+}
+
+impl Order {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Order::GaussSeidel => "gauss-seidel",
+            Order::Jacobi => "jacobi",
+        }
+    }
+}
+
 /// What the user asks for: the two FMU files, the plant mapping and parameter assignments.
 #[derive(Debug, Clone, Default)]
 pub struct SystemSpec {
@@ -88,6 +116,9 @@ pub struct SystemSpec {
     pub controller_params: Vec<(String, String)>,
     /// Switch the FMUs' logging on and print every message.
     pub verbose: bool,
+    pub order: Order,
+    /// The unpacked .ssp archive the FMUs come from, kept as long as the spec.
+    pub archive: Option<Arc<ssp_archive::Unpacked>>,
 }
 
 /// The controller's variables the master uses, by value reference.
@@ -163,6 +194,7 @@ fn controller_vars(md: &ParsedModelDescription, fmu: &Path) -> Result<Controller
 pub struct Wiring {
     pub plant: PlantWiring,
     pub feeding: Feeding,
+    pub order: Order,
     /// Plant outputs read as Real: value references, and (our signal, scale) of each.
     real_vrs: Vec<u32>,
     real_map: Vec<(usize, UnitScale)>,
@@ -277,7 +309,8 @@ impl LoadedSystem {
         let ctrl = controller_vars(cmd, &spec.controller)?;
 
         let mut feeding = Feeding::EndOfStep;
-        if pmd.co_simulation.can_interpolate_inputs
+        if spec.order == Order::GaussSeidel
+            && pmd.co_simulation.can_interpolate_inputs
             && plant.library().api().set_real_input_derivatives.is_some()
         {
             feeding = Feeding::InputDerivatives;
@@ -399,6 +432,7 @@ impl LoadedSystem {
             wiring: Arc::new(Wiring {
                 plant: wiring,
                 feeding,
+                order: spec.order,
                 real_vrs,
                 real_map,
                 int_vrs,
@@ -424,7 +458,12 @@ impl LoadedSystem {
     /// Lines worth telling the user once: how the reference is fed, unit assumptions.
     pub fn notes(&self) -> Vec<String> {
         let mut notes = self.wiring.plant.notes.clone();
-        if self.wiring.feeding == Feeding::EndOfStep {
+        if self.wiring.order == Order::Jacobi {
+            notes.push(format!(
+                "jacobi order: the plant applies the command decided one step earlier, and speed_ref is fed with the \
+                 reference at the end of each step, v(t + {STEP} s), held over the step"
+            ));
+        } else if self.wiring.feeding == Feeding::EndOfStep {
             notes.push(format!(
                 "plant FMU {} does not interpolate inputs (canInterpolateInputs=false): speed_ref is fed with the \
                  reference at the end of each step, v(t + {STEP} s), held over the step",
@@ -716,6 +755,15 @@ impl System {
         };
         let h = feed.h;
         let all = rec.is_some();
+        let jacobi = w.order == Order::Jacobi;
+        // Jacobi: the command of the previous transfer (before the first step, the controller's initial output).
+        let mut pending = 0.0;
+        if jacobi {
+            self.controller
+                .get_real(&w.ctrl.outputs[..1], &mut self.ctrl_out[..1])
+                .map_err(|e| self.fail(Who::Controller, feed.t0, e))?;
+            pending = self.ctrl_out[0];
+        }
         for k in 0..feed.steps {
             let t = feed.time(k);
             self.read_plant(all || k == 0)
@@ -728,7 +776,11 @@ impl System {
                         .get_real(&w.ctrl.outputs[..n_out], &mut self.ctrl_out[..n_out])
                 })
                 .map_err(|e| self.fail(Who::Controller, t, e))?;
-            let cmd = self.ctrl_out[0];
+            let cmd = if jacobi {
+                std::mem::replace(&mut pending, self.ctrl_out[0])
+            } else {
+                self.ctrl_out[0]
+            };
             self.values[idx::EM_TORQUE_CMD] = cmd;
             if let Some(r) = rec.as_deref_mut() {
                 self.record(r, t, feed.at_point[k]);

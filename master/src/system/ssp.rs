@@ -29,6 +29,12 @@
 //!
 //! A `LinearTransformation` (SSP: end = factor * start + offset) becomes the mapping's factor; offsets are not
 //! supported. Component sources are relative to the .ssd file's folder.
+//!
+//! Parameter values come from the `<ssd:ParameterBinding>`s: a parameter set file (`source`, an `.ssv` relative to
+//! the .ssd's folder) or values inline. On the system, a parameter is named after its component
+//! (`plant.mass_kg`, `controller.s_dis`); on a component, by the component's own variable name. A binding's
+//! `prefix` is prepended to the names. A `.ssp` archive is read through its `SystemStructure.ssd`
+//! ([`super::ssp_archive`]).
 
 use std::path::{Path, PathBuf};
 
@@ -42,6 +48,87 @@ pub struct SspSystem {
     pub plant: PathBuf,
     pub controller: PathBuf,
     pub mapping: Mapping,
+    /// `(name, value)` from the parameter bindings, by the plant's own names.
+    pub plant_params: Vec<(String, String)>,
+    pub controller_params: Vec<(String, String)>,
+}
+
+/// The `(name, value text)` of every parameter of a parameter set (`<ssv:ParameterSet>`), `file` naming it.
+fn parameter_set(set: roxmltree::Node, file: &str) -> Result<Vec<(String, String)>> {
+    let mut out = Vec::new();
+    let Some(params) = child(set, "Parameters") else {
+        return Ok(out);
+    };
+    for p in params
+        .children()
+        .filter(|c| c.is_element() && c.tag_name().name() == "Parameter")
+    {
+        let name = p
+            .attribute("name")
+            .ok_or_else(|| Error::new(format!("{file}: a <ssv:Parameter> has no name")))?;
+        let Some(v) = p.children().find(|c| c.is_element()) else {
+            bail!("{file}: parameter {name:?} has no value");
+        };
+        let ty = v.tag_name().name();
+        if !matches!(
+            ty,
+            "Real" | "Integer" | "Boolean" | "String" | "Enumeration"
+        ) {
+            bail!("{file}: parameter {name:?}: values of type {ty} are not supported");
+        }
+        let value = v.attribute("value").ok_or_else(|| {
+            Error::new(format!("{file}: parameter {name:?} has no value attribute"))
+        })?;
+        out.push((name.to_string(), value.to_string()));
+    }
+    Ok(out)
+}
+
+fn parse_xml<'i>(text: &'i str, file: &str) -> Result<roxmltree::Document<'i>> {
+    let opts = roxmltree::ParsingOptions {
+        allow_dtd: false,
+        ..Default::default()
+    };
+    roxmltree::Document::parse_with_options(text, opts)
+        .map_err(|e| Error::new(format!("{file}: not valid XML: {e}")))
+}
+
+/// The parameters of the `<ssd:ParameterBindings>` of `element` (the system or a component), with their prefix.
+fn bindings(element: roxmltree::Node, base: &Path, origin: &str) -> Result<Vec<(String, String)>> {
+    let mut out = Vec::new();
+    let Some(bs) = child(element, "ParameterBindings") else {
+        return Ok(out);
+    };
+    for b in bs
+        .children()
+        .filter(|c| c.is_element() && c.tag_name().name() == "ParameterBinding")
+    {
+        let prefix = b.attribute("prefix").unwrap_or("");
+        let mut found = Vec::new();
+        if let Some(src) = b.attribute("source") {
+            let p = base.join(src.strip_prefix("file:").unwrap_or(src));
+            let file = p.display().to_string();
+            let text = std::fs::read_to_string(&p).map_err(|e| {
+                io_error(
+                    &p,
+                    &format!("cannot read (the parameter set of {origin})"),
+                    e,
+                )
+            })?;
+            let doc = parse_xml(&text, &file)?;
+            found.extend(parameter_set(doc.root_element(), &file)?);
+        }
+        if let Some(values) = child(b, "ParameterValues") {
+            for set in values
+                .children()
+                .filter(|c| c.is_element() && c.tag_name().name() == "ParameterSet")
+            {
+                found.extend(parameter_set(set, origin)?);
+            }
+        }
+        out.extend(found.into_iter().map(|(n, v)| (format!("{prefix}{n}"), v)));
+    }
+    Ok(out)
 }
 
 fn is_controller(name: &str, source: &str) -> bool {
@@ -61,12 +148,7 @@ fn child<'a, 'i>(n: roxmltree::Node<'a, 'i>, tag: &str) -> Option<roxmltree::Nod
 pub fn read(path: &Path) -> Result<SspSystem> {
     let text = std::fs::read_to_string(path).map_err(|e| io_error(path, "cannot read", e))?;
     let at = |what: String| Error::new(format!("{}: {what}", path.display()));
-    let opts = roxmltree::ParsingOptions {
-        allow_dtd: false,
-        ..Default::default()
-    };
-    let doc = roxmltree::Document::parse_with_options(&text, opts)
-        .map_err(|e| at(format!("not valid XML: {e}")))?;
+    let doc = parse_xml(&text, &path.display().to_string())?;
     let root = doc.root_element();
     if root.tag_name().name() != "SystemStructureDescription" {
         return Err(at(format!(
@@ -79,7 +161,9 @@ pub fn read(path: &Path) -> Result<SspSystem> {
         .find(|n| n.is_element() && n.tag_name().name() == "System")
         .ok_or_else(|| at("no <ssd:System>".into()))?;
     let base = path.parent().unwrap_or(Path::new("."));
+    let origin = path.display().to_string();
     let mut components = Vec::new();
+    let mut component_params = Vec::new();
     if let Some(elements) = child(system, "Elements") {
         for c in elements
             .children()
@@ -92,6 +176,7 @@ pub fn read(path: &Path) -> Result<SspSystem> {
                 .attribute("source")
                 .ok_or_else(|| at(format!("component {name:?} has no source")))?;
             components.push((name.to_string(), source.to_string()));
+            component_params.push(bindings(c, base, &format!("{origin}, component {name}"))?);
         }
     }
     if components.len() != 2 {
@@ -181,9 +266,30 @@ pub fn read(path: &Path) -> Result<SspSystem> {
             )?;
         }
     }
+    let (mut plant_params, mut controller_params) = (
+        component_params[1 - ci].clone(),
+        component_params[ci].clone(),
+    );
+    for (name, value) in bindings(system, base, &origin)? {
+        let split = name.split_once('.');
+        match split {
+            Some((c, n)) if c == plant.0 => plant_params.push((n.to_string(), value)),
+            Some((c, n)) if c == controller.0 => controller_params.push((n.to_string(), value)),
+            _ => bail!(
+                "{origin}: parameter {name:?} of the system's parameter set names neither the plant {:?} nor the \
+                 controller {:?} (expected {}.NAME or {}.NAME)",
+                plant.0,
+                controller.0,
+                plant.0,
+                controller.0
+            ),
+        }
+    }
     Ok(SspSystem {
         plant: resolve(&plant.1),
         controller: resolve(&controller.1),
         mapping,
+        plant_params,
+        controller_params,
     })
 }
