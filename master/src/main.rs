@@ -4,7 +4,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use hevsim::commands::{self, bench, evaluate, export_ssp, optimal, simulate, sweep, train};
+use hevsim::commands::{
+    self, bench, evaluate, export_ssp, optimal, run_fmu, simulate, sweep, train,
+};
 use hevsim::reproduce;
 
 /// Fixed-step (1 s) co-simulation of a plant FMU and the hevsim controller FMU on a drive cycle.
@@ -33,6 +35,8 @@ enum Command {
     Bench(bench::BenchArgs),
     /// The system as an SSP archive (SystemStructure.ssd, the FMUs, the parameter set) for other SSP tools
     ExportSsp(export_ssp::ExportSspArgs),
+    /// One FMU alone, its inputs from a CSV file (the FMI cross-check's procedure): OUT.csv with its outputs
+    RunFmu(run_fmu::RunFmuArgs),
     /// Print an FMU's model description summary
     Inspect {
         /// The .fmu file
@@ -55,6 +59,7 @@ fn main() -> ExitCode {
         Command::Reproduce(a) => reproduce::run(a).map(|_| ()),
         Command::Bench(a) => bench::run(a).map(|r| print!("{}", hevsim::bench::table(&r))),
         Command::ExportSsp(a) => export_ssp::run(a).map(|p| println!("{}", p.display())),
+        Command::RunFmu(a) => run_fmu::run(a).map(|n| println!("{} steps: {}", n, a.out.display())),
         Command::Inspect { fmu } => hevsim::Fmu::load(fmu)
             .map(|f| print!("{}", f.description().summary()))
             .map_err(hevsim::Error::from),

@@ -8,6 +8,8 @@
 //!   present and left out, with a note saying how to install it, when it is not. `--platform` builds one only.
 //! - `cargo xtask reproduce [ARGS]`: the main job: builds the FMUs and the master, then runs
 //!   `hevsim reproduce ARGS` (the paper's experiments; defaults inside the binary).
+//! - `cargo xtask cross-check [--out DIR]`: the FMUs and our importer's results in the FMI cross-check layout (see
+//!   `cross_check.rs`).
 //! - `cargo xtask test`: every test. Creates the Python environment the FMU tests need (.venv, from
 //!   tests/python/requirements.txt) if it is missing or stale, builds the FMUs, runs `cargo test --workspace
 //!   --release`, the conformance suite's argument, state-machine, FMU-state and random call-sequence tests under
@@ -21,6 +23,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
+mod cross_check;
 mod platform;
 use platform::{Platform, Platforms};
 
@@ -84,6 +87,15 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        Some("cross-check") => {
+            match cross_check::args(&args[1..]).and_then(|d| cross_check::cross_check(&d)) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("xtask cross-check: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
         Some("venv") => match python_env() {
             Ok(py) => {
                 println!("{}", py.display());
@@ -95,7 +107,7 @@ fn main() -> ExitCode {
             }
         },
         _ => {
-            eprintln!("usage: cargo xtask fmus [--debug] [--platform linux64|win64] | reproduce [hevsim reproduce args] | test [pytest args] | venv");
+            eprintln!("usage: cargo xtask fmus [--debug] [--platform linux64|win64] | reproduce [hevsim reproduce args] | test [pytest args] | cross-check [--out DIR] | venv");
             ExitCode::FAILURE
         }
     }

@@ -4,6 +4,7 @@ pub mod bench;
 pub mod evaluate;
 pub mod export_ssp;
 pub mod optimal;
+pub mod run_fmu;
 pub mod simulate;
 pub mod sweep;
 pub mod table_settings;
