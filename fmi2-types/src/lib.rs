@@ -1,6 +1,6 @@
 //! The C types of the FMI 2.0 standard headers (fmi2TypesPlatform.h, fmi2FunctionTypes.h), spelled as in C and
 //! declared once: the export layer (`hevsim-fmi2`, whose exported functions are checked against the function types
-//! below) and the importer (`hevsim-fmi2-import`, which casts resolved symbols to them) both use these, so the two
+//! below) and the importer (`hevsim-fmi-import`, which casts resolved symbols to them) both use these, so the two
 //! sides of the C interface cannot drift apart. The conformance tests keep their own declarations on purpose.
 //!
 //! Only the "default" platform types are declared (`fmi2GetTypesPlatform` returns `"default"`). Enums of the C

@@ -5,7 +5,7 @@
 //! drives instances of it. Nothing here links the FMUs' Rust code to simulate: see [`fmi`]. (The physics and
 //! control crates are linked for drive cycles, unit conversions and the no-FMI floor of [`mod@bench`] only.)
 //!
-//! - [`fmi`]: FMU import, the `hevsim-fmi2-import` crate re-exported under this name.
+//! - [`fmi`]: FMU import, the `hevsim-fmi-import` crate re-exported under this name.
 //! - [`system`]: plant + controller + drive-cycle reference, connected by name, stepped at 1 s.
 //! - [`training`]: the paper's learning loop over runs, seeds in parallel, checkpoints and resume.
 //! - [`commands`]: `simulate`, `train`, `evaluate`, `optimal`, `bench` (the CLI in `main.rs` only parses flags).
@@ -29,4 +29,4 @@ pub use fmi::{
     StatusKind, Variability,
 };
 /// FMU import: the master's only way to run a model.
-pub use hevsim_fmi2_import as fmi;
+pub use hevsim_fmi_import as fmi;

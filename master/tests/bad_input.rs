@@ -1,6 +1,6 @@
 //! Bad input to the commands: each error names the file, variable, row or value at fault.
 
-#[path = "../../fmi2-import/tests/common/mod.rs"]
+#[path = "../../fmi-import/tests/common/mod.rs"]
 mod common;
 mod support;
 

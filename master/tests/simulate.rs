@@ -1,6 +1,6 @@
 //! End-to-end `hevsim simulate` and `hevsim evaluate` on our FMUs, and the master's step loop through the library.
 
-#[path = "../../fmi2-import/tests/counting_alloc/mod.rs"]
+#[path = "../../fmi-import/tests/counting_alloc/mod.rs"]
 mod counting_alloc;
 mod support;
 

@@ -5,10 +5,10 @@ mod common;
 use std::sync::{Arc, Mutex};
 
 use common::*;
-use hevsim_fmi2_import::connections::{self, ConnectionError, ScaleSource, UnitSpec};
-use hevsim_fmi2_import::instance::Phase;
-use hevsim_fmi2_import::LoadOptions;
-use hevsim_fmi2_import::{
+use hevsim_fmi_import::connections::{self, ConnectionError, ScaleSource, UnitSpec};
+use hevsim_fmi_import::instance::Phase;
+use hevsim_fmi_import::LoadOptions;
+use hevsim_fmi_import::{
     Causality, Fmu, ImportError, InstanceOptions, LogMessage, LogSink, Status, StatusKind,
 };
 
@@ -443,7 +443,7 @@ fn connections_resolve_names_and_units() {
 
     let e = connections::find_variable(md, "k", &[Causality::Input]).unwrap_err();
     assert!(matches!(e, ConnectionError::WrongCausality { .. }), "{e}");
-    let e = connections::find_typed(md, "steps", &[], hevsim_fmi2_import::ScalarType::Real)
+    let e = connections::find_typed(md, "steps", &[], hevsim_fmi_import::ScalarType::Real)
         .unwrap_err();
     assert!(matches!(e, ConnectionError::WrongType { .. }), "{e}");
 

@@ -4,7 +4,7 @@
 mod common;
 mod counting_alloc;
 
-use hevsim_fmi2_import::{Fmu, InstanceOptions, LogSink};
+use hevsim_fmi_import::{Fmu, InstanceOptions, LogSink};
 
 #[global_allocator]
 static GLOBAL: counting_alloc::Counting = counting_alloc::Counting;

@@ -4,7 +4,7 @@
 
 use std::process::Command;
 
-use hevsim_fmi2_import::{Fmu, InstanceOptions, LogSink};
+use hevsim_fmi_import::{Fmu, InstanceOptions, LogSink};
 
 const SCRIPT: &str = r#"
 from pythonfmu import Fmi2Causality, Fmi2Slave, Real

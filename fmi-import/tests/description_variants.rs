@@ -2,7 +2,7 @@
 //! with what a Co-Simulation master needs taken from it; DTDs and entities must be refused whatever else the
 //! document holds.
 
-use hevsim_fmi2_import::{Causality, ParsedModelDescription, StartValue};
+use hevsim_fmi_import::{Causality, ParsedModelDescription, StartValue};
 
 /// A small valid description; `edit` puts a variant into it.
 fn description(edit: impl Fn(String) -> String) -> String {

@@ -7,8 +7,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use common::*;
-use hevsim_fmi2_import::LoadOptions;
-use hevsim_fmi2_import::{ExtractLimits, Fmu, ImportError};
+use hevsim_fmi_import::LoadOptions;
+use hevsim_fmi_import::{ExtractLimits, Fmu, ImportError};
 
 struct Sandbox {
     _dir: tempfile::TempDir,
