@@ -19,7 +19,7 @@ use std::fmt;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
-use crate::library::Fmi2Api;
+use crate::library::{Api, Fmi2Api, Fmi3Api};
 use crate::model_description::ParsedModelDescription;
 use crate::FmuInner;
 use hevsim_fmi2_types::{fmi2CallbackFunctions, fmi2Component, fmi2FMUstate};
@@ -359,6 +359,9 @@ unsafe impl Send for FmuState {}
 
 static NEXT_ID: AtomicU64 = AtomicU64::new(1);
 
+#[path = "instance3.rs"]
+mod fmi3;
+
 /// One instance of a loaded FMU. `Send` (it may move to another thread), not `Sync` (FMI forbids concurrent
 /// calls on one instance). Dropping it terminates (if initialized) and frees it.
 pub struct FmuInstance {
@@ -370,6 +373,12 @@ pub struct FmuInstance {
     callbacks: *mut fmi2CallbackFunctions,
     _name: CString,
     fmu: Arc<FmuInner>,
+    /// FMI 3.0: its functions (every method dispatches on this); `None` for FMI 2.0.
+    v3: Option<Fmi3Api>,
+    /// FMI 3.0: tolerance, start and stop time of `setup_experiment`, passed to fmi3EnterInitializationMode.
+    experiment: Cell<(Option<f64>, f64, Option<f64>)>,
+    /// FMI 3.0: (input vr, vr of the input that is its derivative).
+    der_inputs: Vec<(u32, u32)>,
 }
 
 // SAFETY: FMI 2.0 allows calling one instance from different threads as long as calls do not overlap, which
@@ -392,6 +401,10 @@ impl FmuInstance {
         name: &str,
         opts: &InstanceOptions,
     ) -> Result<FmuInstance, FmiError> {
+        let api = match fmu.library.api {
+            Api::Fmi3(api) => return FmuInstance::new3(fmu, api, name, opts),
+            Api::Fmi2(api) => api,
+        };
         let model = fmu.description.co_simulation.model_identifier.clone();
         let fail = |detail: String, messages: Vec<LogMessage>| FmiError {
             model: model.clone(),
@@ -433,7 +446,7 @@ impl FmuInstance {
         }));
         // SAFETY: all pointers are valid C strings / the callback struct, alive for the instance's lifetime.
         let component = unsafe {
-            (fmu.library.api.instantiate)(
+            (api.instantiate)(
                 cname.as_ptr(),
                 1, // fmi2CoSimulation
                 fmu.guid.as_ptr(),
@@ -470,6 +483,9 @@ impl FmuInstance {
             callbacks,
             _name: cname,
             fmu,
+            v3: None,
+            experiment: Cell::new((None, 0.0, None)),
+            der_inputs: Vec::new(),
         };
         if !opts.debug_categories.is_empty() {
             let cats: Vec<&str> = opts.debug_categories.iter().map(String::as_str).collect();
@@ -478,9 +494,30 @@ impl FmuInstance {
         Ok(inst)
     }
 
+    /// The FMI 2.0 functions; only reached by FMI 2.0 instances (every method dispatches FMI 3.0 first).
     #[inline]
     fn api(&self) -> &Fmi2Api {
-        &self.fmu.library.api
+        match &self.fmu.library.api {
+            Api::Fmi2(a) => a,
+            Api::Fmi3(_) => unreachable!("FMI 3.0 instances do not call FMI 2.0 functions"),
+        }
+    }
+
+    /// FMI 3.0 `fmi3EnterStepMode`: only for an instance in Event Mode. This importer instantiates without event
+    /// mode, so its instances are in Step Mode after initialisation and never need it.
+    pub fn enter_step_mode(&mut self) -> Result<(), FmiError> {
+        match self.v3 {
+            Some(a) => self.simple3(
+                "fmi3EnterStepMode",
+                a.enter_step_mode,
+                Some(Phase::StepMode),
+            ),
+            None => Err(self.error(
+                "fmi3EnterStepMode",
+                None,
+                Some("not called: an FMI 2.0 FMU has no step mode function".into()),
+            )),
+        }
     }
 
     fn log_state(&self) -> &LogState {
@@ -628,6 +665,9 @@ impl FmuInstance {
     /// fmi2SetDebugLogging.
     pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> Result<(), FmiError> {
         const F: &str = "fmi2SetDebugLogging";
+        if let Some(a) = self.v3 {
+            return self.set_debug_logging3(&a, on, categories);
+        }
         self.alive(F)?;
         let owned: Vec<CString> = categories
             .iter()
@@ -649,6 +689,11 @@ impl FmuInstance {
         stop_time: Option<f64>,
     ) -> Result<(), FmiError> {
         const F: &str = "fmi2SetupExperiment";
+        if self.v3.is_some() {
+            self.alive("fmi3EnterInitializationMode")?;
+            self.experiment.set((tolerance, start_time, stop_time));
+            return Ok(());
+        }
         self.alive(F)?;
         let raw = unsafe {
             (self.api().setup_experiment)(
@@ -666,6 +711,9 @@ impl FmuInstance {
     /// fmi2EnterInitializationMode.
     pub fn enter_initialization_mode(&mut self) -> Result<(), FmiError> {
         const F: &str = "fmi2EnterInitializationMode";
+        if let Some(a) = self.v3 {
+            return self.enter_initialization_mode3(&a);
+        }
         self.alive(F)?;
         let raw = unsafe { (self.api().enter_initialization_mode)(self.component) };
         self.check(F, raw)?;
@@ -676,6 +724,9 @@ impl FmuInstance {
     /// fmi2ExitInitializationMode.
     pub fn exit_initialization_mode(&mut self) -> Result<(), FmiError> {
         const F: &str = "fmi2ExitInitializationMode";
+        if let Some(a) = self.v3 {
+            return self.exit_initialization_mode3(&a);
+        }
         self.alive(F)?;
         let raw = unsafe { (self.api().exit_initialization_mode)(self.component) };
         self.check(F, raw)?;
@@ -698,6 +749,9 @@ impl FmuInstance {
         no_set_fmu_state_prior: bool,
     ) -> Result<(), FmiError> {
         const F: &str = "fmi2DoStep";
+        if let Some(a) = self.v3 {
+            return self.do_step3(&a, current_time, step, no_set_fmu_state_prior);
+        }
         self.alive(F)?;
         let raw = unsafe {
             (self.api().do_step)(
@@ -713,6 +767,9 @@ impl FmuInstance {
     /// fmi2CancelStep.
     pub fn cancel_step(&mut self) -> Result<(), FmiError> {
         const F: &str = "fmi2CancelStep";
+        if self.v3.is_some() {
+            return Err(self.unsupported3(F));
+        }
         self.alive(F)?;
         let raw = unsafe { (self.api().cancel_step)(self.component) };
         self.check(F, raw)
@@ -721,6 +778,9 @@ impl FmuInstance {
     /// fmi2Terminate.
     pub fn terminate(&mut self) -> Result<(), FmiError> {
         const F: &str = "fmi2Terminate";
+        if let Some(a) = self.v3 {
+            return self.simple3("fmi3Terminate", a.terminate, Some(Phase::Terminated));
+        }
         self.alive(F)?;
         let raw = unsafe { (self.api().terminate)(self.component) };
         self.check(F, raw)?;
@@ -731,6 +791,9 @@ impl FmuInstance {
     /// fmi2Reset: back to the state right after instantiation.
     pub fn reset(&mut self) -> Result<(), FmiError> {
         const F: &str = "fmi2Reset";
+        if let Some(a) = self.v3 {
+            return self.simple3("fmi3Reset", a.reset, Some(Phase::Instantiated));
+        }
         self.alive(F)?;
         let raw = unsafe { (self.api().reset)(self.component) };
         self.check(F, raw)?;
@@ -746,6 +809,18 @@ impl FmuInstance {
             return Err(self.len_mismatch(F, vrs.len(), values.len()));
         }
         self.alive(F)?;
+        if let Some(a) = self.v3 {
+            let raw = unsafe {
+                (a.get_float64)(
+                    self.component,
+                    vrs.as_ptr(),
+                    vrs.len(),
+                    values.as_mut_ptr(),
+                    values.len(),
+                )
+            };
+            return self.check("fmi3GetFloat64", raw);
+        }
         let raw = unsafe {
             (self.api().get_real)(self.component, vrs.as_ptr(), vrs.len(), values.as_mut_ptr())
         };
@@ -760,6 +835,18 @@ impl FmuInstance {
             return Err(self.len_mismatch(F, vrs.len(), values.len()));
         }
         self.alive(F)?;
+        if let Some(a) = self.v3 {
+            let raw = unsafe {
+                (a.set_float64)(
+                    self.component,
+                    vrs.as_ptr(),
+                    vrs.len(),
+                    values.as_ptr(),
+                    values.len(),
+                )
+            };
+            return self.check("fmi3SetFloat64", raw);
+        }
         let raw = unsafe {
             (self.api().set_real)(self.component, vrs.as_ptr(), vrs.len(), values.as_ptr())
         };
@@ -788,6 +875,18 @@ impl FmuInstance {
             return Err(self.len_mismatch(F, vrs.len(), values.len()));
         }
         self.alive(F)?;
+        if let Some(a) = self.v3 {
+            let raw = unsafe {
+                (a.get_int32)(
+                    self.component,
+                    vrs.as_ptr(),
+                    vrs.len(),
+                    values.as_mut_ptr(),
+                    values.len(),
+                )
+            };
+            return self.check("fmi3GetInt32", raw);
+        }
         let raw = unsafe {
             (self.api().get_integer)(self.component, vrs.as_ptr(), vrs.len(), values.as_mut_ptr())
         };
@@ -802,6 +901,18 @@ impl FmuInstance {
             return Err(self.len_mismatch(F, vrs.len(), values.len()));
         }
         self.alive(F)?;
+        if let Some(a) = self.v3 {
+            let raw = unsafe {
+                (a.set_int32)(
+                    self.component,
+                    vrs.as_ptr(),
+                    vrs.len(),
+                    values.as_ptr(),
+                    values.len(),
+                )
+            };
+            return self.check("fmi3SetInt32", raw);
+        }
         let raw = unsafe {
             (self.api().set_integer)(self.component, vrs.as_ptr(), vrs.len(), values.as_ptr())
         };
@@ -815,6 +926,9 @@ impl FmuInstance {
             return Err(self.len_mismatch(F, vrs.len(), values.len()));
         }
         self.alive(F)?;
+        if let Some(a) = self.v3 {
+            return self.get_boolean3(&a, vrs, values);
+        }
         let mut buf = [0 as c_int; 64];
         for (vr, out) in vrs.chunks(64).zip(values.chunks_mut(64)) {
             let raw = unsafe {
@@ -835,6 +949,9 @@ impl FmuInstance {
             return Err(self.len_mismatch(F, vrs.len(), values.len()));
         }
         self.alive(F)?;
+        if let Some(a) = self.v3 {
+            return self.set_boolean3(&a, vrs, values);
+        }
         let mut buf = [0 as c_int; 64];
         for (vr, vals) in vrs.chunks(64).zip(values.chunks(64)) {
             for (b, v) in buf.iter_mut().zip(vals) {
@@ -852,6 +969,9 @@ impl FmuInstance {
     pub fn get_string(&self, vrs: &[u32]) -> Result<Vec<String>, FmiError> {
         const F: &str = "fmi2GetString";
         self.alive(F)?;
+        if let Some(a) = self.v3 {
+            return self.get_string3(&a, vrs);
+        }
         let mut ptrs: Vec<*const c_char> = vec![std::ptr::null(); vrs.len()];
         let raw = unsafe {
             (self.api().get_string)(self.component, vrs.as_ptr(), vrs.len(), ptrs.as_mut_ptr())
@@ -867,6 +987,9 @@ impl FmuInstance {
             return Err(self.len_mismatch(F, vrs.len(), values.len()));
         }
         self.alive(F)?;
+        if let Some(a) = self.v3 {
+            return self.set_string3(&a, vrs, values);
+        }
         let owned: Vec<CString> = values
             .iter()
             .map(|s| CString::new(*s))
@@ -887,6 +1010,13 @@ impl FmuInstance {
         values: &[f64],
     ) -> Result<(), FmiError> {
         const F: &str = "fmi2SetRealInputDerivatives";
+        if let Some(a) = self.v3 {
+            if vrs.len() != values.len() || vrs.len() != orders.len() {
+                return Err(self.len_mismatch(F, vrs.len(), values.len().min(orders.len())));
+            }
+            self.alive(F)?;
+            return self.set_input_derivatives3(&a, vrs, orders, values);
+        }
         let f = self
             .api()
             .set_real_input_derivatives
@@ -915,6 +1045,9 @@ impl FmuInstance {
         values: &mut [f64],
     ) -> Result<(), FmiError> {
         const F: &str = "fmi2GetRealOutputDerivatives";
+        if self.v3.is_some() {
+            return Err(self.unsupported3(F));
+        }
         let f = self
             .api()
             .get_real_output_derivatives
@@ -944,6 +1077,9 @@ impl FmuInstance {
         dv_unknown: &mut [f64],
     ) -> Result<(), FmiError> {
         const F: &str = "fmi2GetDirectionalDerivative";
+        if self.v3.is_some() {
+            return Err(self.unsupported3(F));
+        }
         let f = self
             .api()
             .get_directional_derivative
@@ -969,6 +1105,9 @@ impl FmuInstance {
     /// fmi2GetFMUstate: a new saved state.
     pub fn get_fmu_state(&mut self) -> Result<FmuState, FmiError> {
         const F: &str = "fmi2GetFMUstate";
+        if self.v3.is_some() {
+            return Err(self.unsupported3(F));
+        }
         let f = self
             .api()
             .get_fmu_state
@@ -987,6 +1126,9 @@ impl FmuInstance {
     /// fmi2GetFMUstate into an existing state (the FMU overwrites it).
     pub fn update_fmu_state(&mut self, state: &mut FmuState) -> Result<(), FmiError> {
         const F: &str = "fmi2GetFMUstate";
+        if self.v3.is_some() {
+            return Err(self.unsupported3(F));
+        }
         self.own(F, state)?;
         let f = self
             .api()
@@ -1016,6 +1158,9 @@ impl FmuInstance {
     /// fmi2SetFMUstate.
     pub fn set_fmu_state(&mut self, state: &FmuState) -> Result<(), FmiError> {
         const F: &str = "fmi2SetFMUstate";
+        if self.v3.is_some() {
+            return Err(self.unsupported3(F));
+        }
         self.own(F, state)?;
         let f = self
             .api()
@@ -1033,6 +1178,9 @@ impl FmuInstance {
     /// fmi2FreeFMUstate.
     pub fn free_fmu_state(&mut self, state: FmuState) -> Result<(), FmiError> {
         const F: &str = "fmi2FreeFMUstate";
+        if self.v3.is_some() {
+            return Err(self.unsupported3(F));
+        }
         self.own(F, &state)?;
         let f = self
             .api()
@@ -1076,6 +1224,9 @@ impl FmuInstance {
     /// fmi2DeSerializeFMUstate: a new state from bytes made by [`Self::serialize_fmu_state`].
     pub fn deserialize_fmu_state(&mut self, bytes: &[u8]) -> Result<FmuState, FmiError> {
         const F: &str = "fmi2DeSerializeFMUstate";
+        if self.v3.is_some() {
+            return Err(self.unsupported3(F));
+        }
         let f = self
             .api()
             .de_serialize_fmu_state
@@ -1101,6 +1252,9 @@ impl FmuInstance {
     /// fmi2GetStatus.
     pub fn get_status(&self, kind: StatusKind) -> Result<Status, FmiError> {
         const F: &str = "fmi2GetStatus";
+        if self.v3.is_some() {
+            return Err(self.unsupported3(F));
+        }
         self.alive(F)?;
         let mut v: c_int = 0;
         let raw = unsafe { (self.api().get_status)(self.component, kind as c_int, &mut v) };
@@ -1112,6 +1266,9 @@ impl FmuInstance {
     /// fmi2GetRealStatus (e.g. LastSuccessfulTime).
     pub fn get_real_status(&self, kind: StatusKind) -> Result<f64, FmiError> {
         const F: &str = "fmi2GetRealStatus";
+        if self.v3.is_some() {
+            return Err(self.unsupported3(F));
+        }
         self.alive(F)?;
         let mut v = 0.0;
         let raw = unsafe { (self.api().get_real_status)(self.component, kind as c_int, &mut v) };
@@ -1122,6 +1279,9 @@ impl FmuInstance {
     /// fmi2GetIntegerStatus.
     pub fn get_integer_status(&self, kind: StatusKind) -> Result<i32, FmiError> {
         const F: &str = "fmi2GetIntegerStatus";
+        if self.v3.is_some() {
+            return Err(self.unsupported3(F));
+        }
         self.alive(F)?;
         let mut v: c_int = 0;
         let raw = unsafe { (self.api().get_integer_status)(self.component, kind as c_int, &mut v) };
@@ -1132,6 +1292,9 @@ impl FmuInstance {
     /// fmi2GetBooleanStatus (e.g. Terminated after a discarded step).
     pub fn get_boolean_status(&self, kind: StatusKind) -> Result<bool, FmiError> {
         const F: &str = "fmi2GetBooleanStatus";
+        if self.v3.is_some() {
+            return Err(self.unsupported3(F));
+        }
         self.alive(F)?;
         let mut v: c_int = 0;
         let raw = unsafe { (self.api().get_boolean_status)(self.component, kind as c_int, &mut v) };
@@ -1142,6 +1305,9 @@ impl FmuInstance {
     /// fmi2GetStringStatus.
     pub fn get_string_status(&self, kind: StatusKind) -> Result<String, FmiError> {
         const F: &str = "fmi2GetStringStatus";
+        if self.v3.is_some() {
+            return Err(self.unsupported3(F));
+        }
         self.alive(F)?;
         let mut v: *const c_char = std::ptr::null();
         let raw = unsafe { (self.api().get_string_status)(self.component, kind as c_int, &mut v) };
@@ -1164,6 +1330,14 @@ impl Drop for FmuInstance {
             let _ = self.terminate();
         }
         if self.phase.get() == Phase::Fatal {
+            return;
+        }
+        if let Some(a) = self.v3 {
+            // SAFETY: freed once; afterwards the FMU no longer uses the log environment.
+            unsafe {
+                (a.free_instance)(self.component);
+                drop(Box::from_raw(self.log));
+            }
             return;
         }
         if let Some(f) = self.api().free_fmu_state {

@@ -1,15 +1,18 @@
-//! FMI 2.0 Co-Simulation import: load a third-party or our own `.fmu` and drive its instances through the C
-//! interface, with nothing of the model linked in.
+//! FMI 2.0 and 3.0 Co-Simulation import: load a third-party or our own `.fmu` and drive its instances through the
+//! C interface, with nothing of the model linked in.
 //!
 //! What it imports: FMI 2.0 (any `fmiVersion` 2.0.x) Co-Simulation FMUs with a binary for this platform
 //! (`binaries/<platform>/<modelIdentifier>.so`) built for the "default" platform types; the functions tied to a
 //! capability flag (FMU state, serialization, directional and input/output derivatives) are optional unless the
-//! flag is set.
+//! flag is set. FMI 3.0 Co-Simulation FMUs (`binaries/<arch>-<os>/`) through the same API: their Float64, Int32,
+//! Boolean, String and Enumeration scalars, initialisation, steps (Step Mode, without event mode or early
+//! return), termination, reset, and input derivatives as FMI 3.0 derivative inputs (`instance3.rs`,
+//! `model_description3.rs`); FMU state, directional derivatives and status getters are FMI 2.0 only.
 //!
 //! What it refuses, with an [`ImportError`] naming the `.fmu` and the entry, element, variable, library or symbol at
 //! fault: archives that are not zip files or are unsafe to unpack (entries escaping the folder, symlinks,
 //! duplicates, sizes or ratios over [`ExtractLimits`]); a missing or malformed `modelDescription.xml`, one with a
-//! DTD or entities, FMI 1.0 and 3.0, Model-Exchange-only and source-only FMUs; libraries that do not load, lack a
+//! DTD or entities, FMI 1.0, other FMI 3.0 types and arrays, Model-Exchange-only and source-only FMUs; libraries that do not load, lack a
 //! required function, or report another FMI version or platform types.
 //!
 //! - [`archive`]: unzip a `.fmu` into a private temporary folder, refusing unsafe archives.
@@ -38,6 +41,7 @@ pub mod connections;
 pub mod instance;
 pub mod library;
 pub mod model_description;
+mod model_description3;
 
 use std::collections::HashMap;
 use std::ffi::CString;

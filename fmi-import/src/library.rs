@@ -1,4 +1,5 @@
-//! Load `binaries/<platform>/<modelIdentifier>.so` and resolve every FMI 2.0 Co-Simulation function once.
+//! Load `binaries/<platform>/<modelIdentifier>.so` and resolve every FMI 2.0 Co-Simulation function once (FMI
+//! 3.0: `binaries/<arch>-<os>/`, the Co-Simulation functions the importer calls).
 //!
 //! Functions tied to a capability flag (FMU state, serialization, directional derivatives, input and output
 //! derivatives) are required when the flag is set in modelDescription.xml and optional otherwise: many
@@ -20,6 +21,53 @@ use crate::archive::ExtractedFmu;
 use crate::model_description::ParsedModelDescription;
 use crate::ImportError;
 use hevsim_fmi2_types::*;
+use hevsim_fmi3_types::*;
+
+/// The FMI 3.0 Co-Simulation functions this importer calls, resolved once (`Option`: capability-gated).
+#[derive(Clone, Copy)]
+pub struct Fmi3Api {
+    pub get_version: fmi3GetVersionTYPE,
+    pub set_debug_logging: fmi3SetDebugLoggingTYPE,
+    pub instantiate_co_simulation: fmi3InstantiateCoSimulationTYPE,
+    pub free_instance: fmi3FreeInstanceTYPE,
+    pub enter_initialization_mode: fmi3EnterInitializationModeTYPE,
+    pub exit_initialization_mode: fmi3ExitInitializationModeTYPE,
+    pub enter_step_mode: fmi3EnterStepModeTYPE,
+    pub terminate: fmi3TerminateTYPE,
+    pub reset: fmi3ResetTYPE,
+    pub get_float64: fmi3GetFloat64TYPE,
+    pub get_int32: fmi3GetInt32TYPE,
+    pub get_boolean: fmi3GetBooleanTYPE,
+    pub get_string: fmi3GetStringTYPE,
+    pub set_float64: fmi3SetFloat64TYPE,
+    pub set_int32: fmi3SetInt32TYPE,
+    pub set_boolean: fmi3SetBooleanTYPE,
+    pub set_string: fmi3SetStringTYPE,
+    pub do_step: fmi3DoStepTYPE,
+    pub get_output_derivatives: Option<fmi3GetOutputDerivativesTYPE>,
+}
+
+/// The functions of the standard the FMU implements.
+#[derive(Clone, Copy)]
+pub enum Api {
+    Fmi2(Fmi2Api),
+    Fmi3(Fmi3Api),
+}
+
+/// The binaries folder of this build under FMI 3.0 (`<arch>-<os>`).
+pub const PLATFORM3: &str = if cfg!(target_os = "macos") {
+    if cfg!(target_arch = "aarch64") {
+        "aarch64-darwin"
+    } else {
+        "x86_64-darwin"
+    }
+} else if cfg!(target_arch = "x86") {
+    "x86-linux"
+} else if cfg!(target_arch = "aarch64") {
+    "aarch64-linux"
+} else {
+    "x86_64-linux"
+};
 
 /// Every FMI 2.0 Co-Simulation function, resolved once. `Option` fields are the capability-gated ones.
 #[derive(Clone, Copy)]
@@ -78,7 +126,7 @@ pub const LIBRARY_SUFFIX: &str = if cfg!(target_os = "macos") {
 
 /// The loaded shared library of one FMU.
 pub struct FmuLibrary {
-    pub(crate) api: Fmi2Api,
+    pub(crate) api: Api,
     path: PathBuf,
     version: String,
     types_platform: String,
@@ -102,11 +150,11 @@ impl FmuLibrary {
     pub fn path(&self) -> &Path {
         &self.path
     }
-    /// `fmi2GetVersion()`.
+    /// `fmi2GetVersion()` (`fmi3GetVersion()`).
     pub fn version(&self) -> &str {
         &self.version
     }
-    /// `fmi2GetTypesPlatform()`.
+    /// `fmi2GetTypesPlatform()` (`"default"` for FMI 3.0, which has one set of types).
     pub fn types_platform(&self) -> &str {
         &self.types_platform
     }
@@ -114,9 +162,27 @@ impl FmuLibrary {
     pub fn libpython(&self) -> Option<&Path> {
         self.libpython.as_deref()
     }
-    /// The resolved function table.
-    pub fn api(&self) -> &Fmi2Api {
-        &self.api
+    /// The resolved FMI 2.0 function table (`None` for an FMI 3.0 FMU: [`Self::api3`]).
+    pub fn api(&self) -> Option<&Fmi2Api> {
+        match &self.api {
+            Api::Fmi2(a) => Some(a),
+            Api::Fmi3(_) => None,
+        }
+    }
+    /// The resolved FMI 3.0 function table (`None` for an FMI 2.0 FMU).
+    pub fn api3(&self) -> Option<&Fmi3Api> {
+        match &self.api {
+            Api::Fmi3(a) => Some(a),
+            Api::Fmi2(_) => None,
+        }
+    }
+    /// Whether the FMU takes input derivatives: fmi2SetRealInputDerivatives (FMI 2.0, `canInterpolateInputs`), or
+    /// an input declared as the derivative of another input (FMI 3.0).
+    pub fn takes_input_derivatives(&self) -> bool {
+        match &self.api {
+            Api::Fmi2(a) => a.set_real_input_derivatives.is_some(),
+            Api::Fmi3(_) => true,
+        }
     }
 
     pub(crate) fn load(
@@ -125,7 +191,9 @@ impl FmuLibrary {
         md: &ParsedModelDescription,
     ) -> Result<FmuLibrary, ImportError> {
         let id = &md.co_simulation.model_identifier;
-        let rel = format!("binaries/{PLATFORM}/{id}{LIBRARY_SUFFIX}");
+        let fmi3 = md.is_fmi3();
+        let platform = if fmi3 { PLATFORM3 } else { PLATFORM };
+        let rel = format!("binaries/{platform}/{id}{LIBRARY_SUFFIX}");
         if !archive.has_file(&rel) {
             return Err(ImportError::MissingBinary {
                 fmu: fmu.to_path_buf(),
@@ -170,6 +238,57 @@ impl FmuLibrary {
         })?;
 
         let cs = &md.co_simulation;
+        if fmi3 {
+            let req = |name: &'static str| resolve(&lib, name, fmu, &path, true);
+            // SAFETY (all transmutes): each symbol is cast to the signature the FMI 3.0 standard gives it.
+            let api = unsafe {
+                Fmi3Api {
+                    get_version: cast(req("fmi3GetVersion")?),
+                    set_debug_logging: cast(req("fmi3SetDebugLogging")?),
+                    instantiate_co_simulation: cast(req("fmi3InstantiateCoSimulation")?),
+                    free_instance: cast(req("fmi3FreeInstance")?),
+                    enter_initialization_mode: cast(req("fmi3EnterInitializationMode")?),
+                    exit_initialization_mode: cast(req("fmi3ExitInitializationMode")?),
+                    enter_step_mode: cast(req("fmi3EnterStepMode")?),
+                    terminate: cast(req("fmi3Terminate")?),
+                    reset: cast(req("fmi3Reset")?),
+                    get_float64: cast(req("fmi3GetFloat64")?),
+                    get_int32: cast(req("fmi3GetInt32")?),
+                    get_boolean: cast(req("fmi3GetBoolean")?),
+                    get_string: cast(req("fmi3GetString")?),
+                    set_float64: cast(req("fmi3SetFloat64")?),
+                    set_int32: cast(req("fmi3SetInt32")?),
+                    set_boolean: cast(req("fmi3SetBoolean")?),
+                    set_string: cast(req("fmi3SetString")?),
+                    do_step: cast(req("fmi3DoStep")?),
+                    get_output_derivatives: cast_opt(resolve(
+                        &lib,
+                        "fmi3GetOutputDerivatives",
+                        fmu,
+                        &path,
+                        cs.max_output_derivative_order > 0,
+                    )?),
+                }
+            };
+            // SAFETY: takes no argument and returns a static C string.
+            let version = unsafe { c_str((api.get_version)()) };
+            if !version.starts_with("3.") {
+                return Err(ImportError::Incompatible {
+                    fmu: fmu.to_path_buf(),
+                    reason: format!(
+                        "fmi3GetVersion() returned {version:?}, not an FMI 3.x version"
+                    ),
+                });
+            }
+            return Ok(FmuLibrary {
+                api: Api::Fmi3(api),
+                path,
+                version,
+                types_platform: "default".into(),
+                libpython,
+                _lib: lib,
+            });
+        }
         let api = {
             let req = |name: &'static str| resolve(&lib, name, fmu, &path, true);
             let gated =
@@ -244,7 +363,7 @@ impl FmuLibrary {
             });
         }
         Ok(FmuLibrary {
-            api,
+            api: Api::Fmi2(api),
             path,
             version,
             types_platform,

@@ -35,7 +35,7 @@ impl fmt::Display for ModelDescriptionError {
 
 impl std::error::Error for ModelDescriptionError {}
 
-type Result<T> = std::result::Result<T, ModelDescriptionError>;
+pub(crate) type Result<T> = std::result::Result<T, ModelDescriptionError>;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Causality {
@@ -58,7 +58,7 @@ impl Causality {
             Causality::Independent => "independent",
         }
     }
-    fn parse(s: &str) -> Option<Self> {
+    pub(crate) fn parse(s: &str) -> Option<Self> {
         Some(match s {
             "parameter" => Causality::Parameter,
             "calculatedParameter" => Causality::CalculatedParameter,
@@ -96,7 +96,7 @@ impl Variability {
             Variability::Continuous => "continuous",
         }
     }
-    fn parse(s: &str) -> Option<Self> {
+    pub(crate) fn parse(s: &str) -> Option<Self> {
         Some(match s {
             "constant" => Variability::Constant,
             "fixed" => Variability::Fixed,
@@ -122,7 +122,7 @@ pub enum Initial {
 }
 
 impl Initial {
-    fn parse(s: &str) -> Option<Self> {
+    pub(crate) fn parse(s: &str) -> Option<Self> {
         Some(match s {
             "exact" => Initial::Exact,
             "approx" => Initial::Approx,
@@ -152,7 +152,7 @@ impl ScalarType {
             ScalarType::Enumeration => "Enumeration",
         }
     }
-    fn parse(s: &str) -> Option<Self> {
+    pub(crate) fn parse(s: &str) -> Option<Self> {
         Some(match s {
             "Real" => ScalarType::Real,
             "Integer" => ScalarType::Integer,
@@ -316,7 +316,7 @@ pub struct ParsedModelDescription {
     /// In file order (index i here is ModelStructure index i + 1).
     pub model_variables: Vec<ScalarVariable>,
     pub model_structure: ModelStructure,
-    by_name: HashMap<String, usize>,
+    pub(crate) by_name: HashMap<String, usize>,
 }
 
 fn pos(doc: &Document, node: Node) -> String {
@@ -332,15 +332,20 @@ fn describe(doc: &Document, node: Node) -> String {
     }
 }
 
-struct Ctx<'a, 'input> {
-    doc: &'a Document<'input>,
+pub(crate) struct Ctx<'a, 'input> {
+    pub(crate) doc: &'a Document<'input>,
 }
 
 impl<'a, 'input> Ctx<'a, 'input> {
-    fn err(&self, node: Node, what: impl fmt::Display) -> ModelDescriptionError {
+    pub(crate) fn err(&self, node: Node, what: impl fmt::Display) -> ModelDescriptionError {
         ModelDescriptionError::new(format!("{}: {what}", describe(self.doc, node)))
     }
-    fn var_err(&self, var: Node, node: Node, what: impl fmt::Display) -> ModelDescriptionError {
+    pub(crate) fn var_err(
+        &self,
+        var: Node,
+        node: Node,
+        what: impl fmt::Display,
+    ) -> ModelDescriptionError {
         let name = var.attribute("name").unwrap_or("?");
         if var == node {
             ModelDescriptionError::new(format!(
@@ -355,18 +360,18 @@ impl<'a, 'input> Ctx<'a, 'input> {
             ))
         }
     }
-    fn req(&self, node: Node<'a, 'input>, attr: &str) -> Result<&'a str> {
+    pub(crate) fn req(&self, node: Node<'a, 'input>, attr: &str) -> Result<&'a str> {
         node.attribute(attr)
             .ok_or_else(|| self.err(node, format!("missing required attribute {attr}")))
     }
-    fn bool_attr(&self, node: Node, attr: &str) -> Result<bool> {
+    pub(crate) fn bool_attr(&self, node: Node, attr: &str) -> Result<bool> {
         match node.attribute(attr) {
             None => Ok(false),
             Some(v) => parse_bool(v)
                 .ok_or_else(|| self.err(node, format!("attribute {attr}={v:?} is not a boolean"))),
         }
     }
-    fn f64_attr(&self, node: Node, attr: &str) -> Result<Option<f64>> {
+    pub(crate) fn f64_attr(&self, node: Node, attr: &str) -> Result<Option<f64>> {
         match node.attribute(attr) {
             None => Ok(None),
             Some(v) => parse_f64(v)
@@ -376,7 +381,7 @@ impl<'a, 'input> Ctx<'a, 'input> {
     }
 }
 
-fn parse_bool(v: &str) -> Option<bool> {
+pub(crate) fn parse_bool(v: &str) -> Option<bool> {
     match v.trim() {
         "true" | "1" => Some(true),
         "false" | "0" => Some(false),
@@ -384,7 +389,7 @@ fn parse_bool(v: &str) -> Option<bool> {
     }
 }
 
-fn parse_f64(v: &str) -> Option<f64> {
+pub(crate) fn parse_f64(v: &str) -> Option<f64> {
     let t = v.trim();
     match t {
         "INF" => Some(f64::INFINITY),
@@ -394,7 +399,7 @@ fn parse_f64(v: &str) -> Option<f64> {
     }
 }
 
-fn children<'a, 'input>(
+pub(crate) fn children<'a, 'input>(
     node: Node<'a, 'input>,
     tag: &'static str,
 ) -> impl Iterator<Item = Node<'a, 'input>> {
@@ -402,11 +407,19 @@ fn children<'a, 'input>(
         .filter(move |c| c.is_element() && c.tag_name().name() == tag)
 }
 
-fn child<'a, 'input>(node: Node<'a, 'input>, tag: &'static str) -> Option<Node<'a, 'input>> {
+pub(crate) fn child<'a, 'input>(
+    node: Node<'a, 'input>,
+    tag: &'static str,
+) -> Option<Node<'a, 'input>> {
     children(node, tag).next()
 }
 
 impl ParsedModelDescription {
+    /// An FMI 3.0 description.
+    pub fn is_fmi3(&self) -> bool {
+        self.fmi_version.starts_with("3.")
+    }
+
     /// Parse the bytes of a modelDescription.xml (UTF-8, optional BOM).
     pub fn parse_bytes(bytes: &[u8]) -> Result<ParsedModelDescription> {
         let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
@@ -450,10 +463,13 @@ impl ParsedModelDescription {
             return Err(cx.err(root, "the root element is not <fmiModelDescription>"));
         }
         let fmi_version = cx.req(root, "fmiVersion")?.to_string();
+        if fmi_version.starts_with("3.0") {
+            return crate::model_description3::parse(&cx, root, fmi_version);
+        }
         if !fmi_version.starts_with("2.0") {
             return Err(cx.err(
                 root,
-                format!("fmiVersion=\"{fmi_version}\" is not supported: this master imports FMI 2.0 only"),
+                format!("fmiVersion=\"{fmi_version}\" is not supported: this master imports FMI 2.0 and 3.0"),
             ));
         }
         let model_name = cx.req(root, "modelName")?.to_string();
@@ -500,54 +516,7 @@ impl ParsedModelDescription {
             ));
         }
 
-        let mut unit_definitions = HashMap::new();
-        if let Some(ud) = child(root, "UnitDefinitions") {
-            for u in children(ud, "Unit") {
-                let name = cx.req(u, "name")?.to_string();
-                let base = match child(u, "BaseUnit") {
-                    None => None,
-                    Some(b) => {
-                        let mut exponents = [0i32; 8];
-                        for (i, a) in ["kg", "m", "s", "A", "K", "mol", "cd", "rad"]
-                            .iter()
-                            .enumerate()
-                        {
-                            if let Some(v) = b.attribute(*a) {
-                                exponents[i] = v.trim().parse().map_err(|_| {
-                                    cx.err(b, format!("attribute {a}={v:?} is not an integer"))
-                                })?;
-                            }
-                        }
-                        Some(BaseUnit {
-                            exponents,
-                            factor: cx.f64_attr(b, "factor")?.unwrap_or(1.0),
-                            offset: cx.f64_attr(b, "offset")?.unwrap_or(0.0),
-                        })
-                    }
-                };
-                let mut display_units = Vec::new();
-                for d in children(u, "DisplayUnit") {
-                    display_units.push(DisplayUnit {
-                        name: cx.req(d, "name")?.to_string(),
-                        factor: cx.f64_attr(d, "factor")?.unwrap_or(1.0),
-                        offset: cx.f64_attr(d, "offset")?.unwrap_or(0.0),
-                    });
-                }
-                if unit_definitions
-                    .insert(
-                        name.clone(),
-                        Unit {
-                            name: name.clone(),
-                            base,
-                            display_units,
-                        },
-                    )
-                    .is_some()
-                {
-                    return Err(cx.err(u, "unit defined twice"));
-                }
-            }
-        }
+        let unit_definitions = parse_units(&cx, root)?;
 
         let mut type_definitions = HashMap::new();
         if let Some(td) = child(root, "TypeDefinitions") {
@@ -762,6 +731,59 @@ impl ParsedModelDescription {
     }
 }
 
+/// `<UnitDefinitions>` (the same in FMI 2.0 and 3.0).
+pub(crate) fn parse_units(cx: &Ctx, root: Node) -> Result<HashMap<String, Unit>> {
+    let mut unit_definitions = HashMap::new();
+    if let Some(ud) = child(root, "UnitDefinitions") {
+        for u in children(ud, "Unit") {
+            let name = cx.req(u, "name")?.to_string();
+            let base = match child(u, "BaseUnit") {
+                None => None,
+                Some(b) => {
+                    let mut exponents = [0i32; 8];
+                    for (i, a) in ["kg", "m", "s", "A", "K", "mol", "cd", "rad"]
+                        .iter()
+                        .enumerate()
+                    {
+                        if let Some(v) = b.attribute(*a) {
+                            exponents[i] = v.trim().parse().map_err(|_| {
+                                cx.err(b, format!("attribute {a}={v:?} is not an integer"))
+                            })?;
+                        }
+                    }
+                    Some(BaseUnit {
+                        exponents,
+                        factor: cx.f64_attr(b, "factor")?.unwrap_or(1.0),
+                        offset: cx.f64_attr(b, "offset")?.unwrap_or(0.0),
+                    })
+                }
+            };
+            let mut display_units = Vec::new();
+            for d in children(u, "DisplayUnit") {
+                display_units.push(DisplayUnit {
+                    name: cx.req(d, "name")?.to_string(),
+                    factor: cx.f64_attr(d, "factor")?.unwrap_or(1.0),
+                    offset: cx.f64_attr(d, "offset")?.unwrap_or(0.0),
+                });
+            }
+            if unit_definitions
+                .insert(
+                    name.clone(),
+                    Unit {
+                        name: name.clone(),
+                        base,
+                        display_units,
+                    },
+                )
+                .is_some()
+            {
+                return Err(cx.err(u, "unit defined twice"));
+            }
+        }
+    }
+    Ok(unit_definitions)
+}
+
 fn parse_index(cx: &Ctx, node: Node, s: &str, n: usize) -> Result<usize> {
     match s.trim().parse::<usize>() {
         Ok(i) if (1..=n).contains(&i) => Ok(i),
@@ -969,7 +991,7 @@ mod tests {
             &MD.replace(r#"fmiVersion="2.0""#, r#"fmiVersion="1.0""#),
         )
         .unwrap_err();
-        assert!(e.message.contains("FMI 2.0 only"), "{e}");
+        assert!(e.message.contains("imports FMI 2.0 and 3.0"), "{e}");
         let e = ParsedModelDescription::parse(&MD.replace(r#"modelIdentifier="Gain" "#, ""))
             .unwrap_err();
         assert!(

@@ -52,7 +52,7 @@ fn load_parses_description_and_library() {
     assert_eq!(md.model_structure.outputs[0].dependencies, Some(vec![1, 3]));
     assert_eq!(fmu.library().version(), "2.0");
     assert_eq!(fmu.library().types_platform(), "default");
-    assert!(fmu.library().api().set_real_input_derivatives.is_some());
+    assert!(fmu.library().takes_input_derivatives());
     assert!(fmu.resource_uri().starts_with("file:///"));
     assert!(fmu.resource_uri().ends_with("/resources"));
     assert!(fmu.extracted_dir().join("resources/data.txt").is_file());
@@ -443,8 +443,8 @@ fn connections_resolve_names_and_units() {
 
     let e = connections::find_variable(md, "k", &[Causality::Input]).unwrap_err();
     assert!(matches!(e, ConnectionError::WrongCausality { .. }), "{e}");
-    let e = connections::find_typed(md, "steps", &[], hevsim_fmi_import::ScalarType::Real)
-        .unwrap_err();
+    let e =
+        connections::find_typed(md, "steps", &[], hevsim_fmi_import::ScalarType::Real).unwrap_err();
     assert!(matches!(e, ConnectionError::WrongType { .. }), "{e}");
 
     // u [m/s] -> y [km/h], both from the FMU's UnitDefinitions

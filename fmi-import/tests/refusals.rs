@@ -309,8 +309,16 @@ fn wrong_version_and_model_exchange_only_are_refused() {
         "fmi3.fmu",
         &md.replace(r#"fmiVersion="2.0""#, r#"fmiVersion="3.0""#),
     );
+    // An FMI 2.0 description labelled 3.0 is read as FMI 3.0, whose root has no guid but an instantiationToken.
     let e = Fmu::load(&path).unwrap_err();
-    assert!(e.to_string().contains("FMI 2.0 only"), "{e}");
+    assert!(e.to_string().contains("instantiationToken"), "{e}");
+    let path = fmu_with_md(
+        dir.path(),
+        "fmi1.fmu",
+        &md.replace(r#"fmiVersion="2.0""#, r#"fmiVersion="1.0""#),
+    );
+    let e = Fmu::load(&path).unwrap_err();
+    assert!(e.to_string().contains("imports FMI 2.0 and 3.0"), "{e}");
 
     let path = fmu_with_md(
         dir.path(),

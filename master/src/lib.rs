@@ -1,7 +1,7 @@
 //! `hevsim`: the co-simulation master of the hevsim toolkit.
 //!
 //! The master treats every FMU, ours or a third party's, the same way: it opens the `.fmu` archive, parses
-//! `modelDescription.xml`, loads `binaries/<platform>/<modelIdentifier>.so` through the FMI 2.0 C interface and
+//! `modelDescription.xml`, loads `binaries/<platform>/<modelIdentifier>.so` through the FMI 2.0 or 3.0 C interface and
 //! drives instances of it. Nothing here links the FMUs' Rust code to simulate: see [`fmi`]. (The physics and
 //! control crates are linked for drive cycles, unit conversions and the no-FMI floor of [`mod@bench`] only.)
 //!

@@ -311,7 +311,7 @@ impl LoadedSystem {
         let mut feeding = Feeding::EndOfStep;
         if spec.order == Order::GaussSeidel
             && pmd.co_simulation.can_interpolate_inputs
-            && plant.library().api().set_real_input_derivatives.is_some()
+            && plant.library().takes_input_derivatives()
         {
             feeding = Feeding::InputDerivatives;
         }
