@@ -2,6 +2,10 @@
 
     python examples/fmpy_loop.py target/fmu data/cycles/udds.csv --strategy ecms
     python examples/fmpy_loop.py target/fmu data/cycles/udds.csv --iterations 5 --warm-start heuristic --qtable q.json
+    python examples/fmpy_loop.py target/fmu/fmi3 data/cycles/udds.csv --strategy ecms --fmi 3
+
+With --fmi 3 the FMI 3.0 FMUs (target/fmu/fmi3) are driven through fmpy's FMU3Slave: the same loop, with the
+reference's slope set as the plant's input `der(speed_ref)` instead of fmi2SetRealInputDerivatives.
 
 The learning protocol (paper Table 2) lives in the controller FMU and its Q-table file: every run is one episode;
 keep running until the controller's `iteration` output reaches the number of iterations you want. After each
@@ -16,6 +20,7 @@ import zipfile
 
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
 
 PLANT_TO_CONTROLLER = ["vehicle_speed", "torque_demand", "soc", "fuel_rate", "battery_power"]
 MILE = 1609.344
@@ -23,7 +28,7 @@ GRAMS_PER_GALLON = 2835.0
 
 
 class Fmu:
-    """One FMU2Slave instance with name-based get/set."""
+    """One FMU2Slave instance with name-based get/set (FMI 2.0)."""
 
     def __init__(self, path, name):
         self.md = read_model_description(path)
@@ -66,9 +71,68 @@ class Fmu:
             self.set(k, val)
         self.slave.exitInitializationMode()
 
+    def set_reference(self, speed, slope):
+        """The plant's speed reference at the step's start and its slope over the step."""
+        self.set("speed_ref", speed)
+        self.slave.setRealInputDerivatives([self.vr("speed_ref")], [1], [slope])
+
+    def step(self, t, h):
+        self.slave.doStep(t, h)
+
     def close(self):
         self.slave.freeInstance()
         shutil.rmtree(self.dir, ignore_errors=True)
+
+
+class Fmu3(Fmu):
+    """One FMU3Slave instance (FMI 3.0) with the same methods."""
+
+    def __init__(self, path, name):
+        self.md = read_model_description(path)
+        self.dir = tempfile.mkdtemp(prefix=name + "-")
+        with zipfile.ZipFile(path) as z:
+            z.extractall(self.dir)
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.slave = FMU3Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self.slave.instantiate()
+
+    def set(self, name, value):
+        v = self.vars[name]
+        if v.type == "Float64":
+            self.slave.setFloat64([v.valueReference], [float(value)])
+        elif v.type == "Int32":
+            self.slave.setInt32([v.valueReference], [int(value)])
+        elif v.type == "Boolean":
+            self.slave.setBoolean([v.valueReference], [bool(value)])
+        else:
+            self.slave.setString([v.valueReference], [str(value)])
+
+    def get(self, name):
+        v = self.vars[name]
+        if v.type == "Float64":
+            return self.slave.getFloat64([v.valueReference])[0]
+        if v.type == "Int32":
+            return self.slave.getInt32([v.valueReference])[0]
+        if v.type == "Boolean":
+            return bool(self.slave.getBoolean([v.valueReference])[0])
+        return self.slave.getString([v.valueReference])[0]
+
+    def start(self, parameters, stop):
+        self.slave.enterInitializationMode(startTime=0.0, stopTime=stop)
+        for k, val in parameters.items():
+            self.set(k, val)
+        self.slave.exitInitializationMode()
+
+    def set_reference(self, speed, slope):
+        self.set("speed_ref", speed)
+        self.set("der(speed_ref)", slope)
+
+    def step(self, t, h):
+        event, terminate, early, last = self.slave.doStep(t, h)
+        if event or terminate or early or last != t + h:
+            raise RuntimeError(f"fmi3DoStep({t}, {h}): eventHandlingNeeded {event}, terminateSimulation "
+                               f"{terminate}, earlyReturn {early}, lastSuccessfulTime {last}")
 
 
 def read_cycle(path):
@@ -90,13 +154,12 @@ def run_episode(plant, controller, times, speeds, controller_parameters, plant_p
         t, h = times[k], times[k + 1] - times[k]
         for name in PLANT_TO_CONTROLLER:
             controller.set(name, plant.get(name))
-        controller.slave.doStep(t, h)
+        controller.step(t, h)
         cmd = controller.get("em_torque_cmd")
         em.append(cmd)
         plant.set("em_torque_cmd", cmd)
-        plant.set("speed_ref", speeds[k])
-        plant.slave.setRealInputDerivatives([plant.vr("speed_ref")], [1], [(speeds[k + 1] - speeds[k]) / h])
-        plant.slave.doStep(t, h)
+        plant.set_reference(speeds[k], (speeds[k + 1] - speeds[k]) / h)
+        plant.step(t, h)
     # The final state closes the episode's last transition.
     for name in PLANT_TO_CONTROLLER:
         controller.set(name, plant.get(name))
@@ -131,10 +194,12 @@ def main():
     ap.add_argument("--iterations", type=int, default=1)
     ap.add_argument("--qtable", default="qtable.json")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--fmi", choices=["2", "3"], default="2", help="FMI version of the FMUs in fmu_dir")
     a = ap.parse_args()
     times, speeds = read_cycle(a.cycle_csv)
-    plant = Fmu(f"{a.fmu_dir}/HevPlant.fmu", "plant")
-    controller = Fmu(f"{a.fmu_dir}/HevController.fmu", "controller")
+    kind = Fmu3 if a.fmi == "3" else Fmu
+    plant = kind(f"{a.fmu_dir}/HevPlant.fmu", "plant")
+    controller = kind(f"{a.fmu_dir}/HevController.fmu", "controller")
     params = {"strategy": a.strategy, "warm_start": a.warm_start, "seed": a.seed, "qtable_path": a.qtable}
     if a.strategy == "ecms":
         r = run_episode(plant, controller, times, speeds, params)

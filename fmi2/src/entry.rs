@@ -108,7 +108,7 @@ pub struct Instance<M: Model> {
     model: M,
 }
 
-fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
+pub(crate) fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
     if let Some(s) = p.downcast_ref::<&str>() {
         (*s).to_string()
     } else if let Some(s) = p.downcast_ref::<String>() {
@@ -166,7 +166,7 @@ fn fail<M: Model>(inst: &Instance<M>, func: &str, msg: &str) -> fmi2Status {
     fmi2Error
 }
 
-unsafe fn c_str<'a>(p: fmi2String) -> Option<&'a str> {
+pub(crate) unsafe fn c_str<'a>(p: fmi2String) -> Option<&'a str> {
     if p.is_null() {
         None
     } else {

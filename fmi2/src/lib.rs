@@ -1,4 +1,4 @@
-//! The FMI 2.0 Co-Simulation export layer shared by every FMU of hevsim, in the manner of the FMI Reference FMUs:
+//! The FMI 2.0 (and, in [`fmi3`], FMI 3.0) Co-Simulation export layer shared by every FMU of hevsim, in the manner of the FMI Reference FMUs:
 //! one generic layer (entry points, state machine, argument checks, logging, FMU state) and, per model, a table of
 //! variables plus an implementation of [`Model`] holding plain behaviour.
 //!
@@ -6,6 +6,8 @@
 
 pub mod entry;
 mod export;
+mod export3;
+pub mod fmi3;
 pub mod logger;
 pub mod model;
 mod resource_uri;

@@ -1,4 +1,5 @@
-//! Messages to the importer through its `fmi2CallbackLogger`, filtered by log category.
+//! Messages to the importer through its `fmi2CallbackLogger` (FMI 2.0) or `fmi3LogMessageCallback` (FMI 3.0),
+//! filtered by log category.
 
 use crate::ffi::*;
 use std::ffi::CString;
@@ -52,9 +53,16 @@ impl Category {
     }
 }
 
+/// The importer's callback, of either standard.
+#[derive(Clone, Copy)]
+enum Sink {
+    Fmi2(fmi2CallbackLogger),
+    Fmi3(hevsim_fmi3_types::fmi3LogMessageCallback),
+}
+
 /// The importer's logger plus the instance name and the categories switched on by fmi2SetDebugLogging.
 pub struct Logger {
-    callback: fmi2CallbackLogger,
+    callback: Sink,
     env: fmi2ComponentEnvironment,
     instance_name: CString,
     enabled: [bool; 5],
@@ -67,6 +75,25 @@ impl Logger {
     pub fn new(
         callback: fmi2CallbackLogger,
         env: fmi2ComponentEnvironment,
+        instance_name: &str,
+        on: bool,
+    ) -> Logger {
+        Logger::with_sink(Sink::Fmi2(callback), env, instance_name, on)
+    }
+
+    /// A logger that reports through an FMI 3.0 `fmi3LogMessageCallback` (which has no instance name argument).
+    pub fn new_fmi3(
+        callback: hevsim_fmi3_types::fmi3LogMessageCallback,
+        env: hevsim_fmi3_types::fmi3InstanceEnvironment,
+        instance_name: &str,
+        on: bool,
+    ) -> Logger {
+        Logger::with_sink(Sink::Fmi3(callback), env, instance_name, on)
+    }
+
+    fn with_sink(
+        callback: Sink,
+        env: *mut std::ffi::c_void,
         instance_name: &str,
         on: bool,
     ) -> Logger {
@@ -111,7 +138,23 @@ impl Logger {
         if !self.enabled[cat.index()] {
             return;
         }
-        let Some(cb) = self.callback else { return };
+        let cb = match self.callback {
+            Sink::Fmi2(Some(cb)) => cb,
+            Sink::Fmi3(Some(cb)) => {
+                // FMI 3.0 passes the message as plain text, not as a printf format.
+                let text = CString::new(msg.replace('\0', "")).unwrap_or_default();
+                unsafe {
+                    cb(
+                        self.env,
+                        cat.status(),
+                        cat.name().as_ptr() as hevsim_fmi3_types::fmi3String,
+                        text.as_ptr(),
+                    )
+                };
+                return;
+            }
+            _ => return,
+        };
         // The message is passed as the printf format with '%' doubled: a printf-style logger prints it verbatim, and
         // so does a logger that ignores the variadic arguments (as most Python importers do).
         let text = CString::new(msg.replace('\0', "").replace('%', "%%")).unwrap_or_default();

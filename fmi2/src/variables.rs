@@ -317,19 +317,7 @@ impl ModelDescription {
     /// The GUID: a hash of the generated modelDescription.xml (without the GUID itself), so any change to the
     /// table gives a new GUID and a stale binary cannot be paired with a new description.
     pub fn guid(&self) -> String {
-        let xml = crate::xml::model_description_xml(self, "{GUID}");
-        let (a, b) = (
-            fnv1a64(xml.as_bytes(), 0xcbf2_9ce4_8422_2325),
-            fnv1a64(xml.as_bytes(), 0x8422_2325_cbf2_9ce4),
-        );
-        format!(
-            "{{{:08x}-{:04x}-{:04x}-{:04x}-{:012x}}}",
-            (a >> 32) as u32,
-            (a >> 16) as u16,
-            a as u16,
-            (b >> 48) as u16,
-            b & 0xffff_ffff_ffff
-        )
+        hash_token(&crate::xml::model_description_xml(self, "{GUID}"))
     }
     pub fn xml(&self) -> String {
         crate::xml::model_description_xml(self, &self.guid())
@@ -408,6 +396,22 @@ impl ModelDescription {
         }
         Ok(())
     }
+}
+
+/// A GUID-shaped hash of a description's text.
+pub(crate) fn hash_token(xml: &str) -> String {
+    let (a, b) = (
+        fnv1a64(xml.as_bytes(), 0xcbf2_9ce4_8422_2325),
+        fnv1a64(xml.as_bytes(), 0x8422_2325_cbf2_9ce4),
+    );
+    format!(
+        "{{{:08x}-{:04x}-{:04x}-{:04x}-{:012x}}}",
+        (a >> 32) as u32,
+        (a >> 16) as u16,
+        a as u16,
+        (b >> 48) as u16,
+        b & 0xffff_ffff_ffff
+    )
 }
 
 fn fnv1a64(bytes: &[u8], seed: u64) -> u64 {

@@ -3,7 +3,7 @@
 use crate::variables::{Causality, ModelDescription, Start, Var};
 use std::fmt::Write;
 
-fn esc(s: &str) -> String {
+pub(crate) fn esc(s: &str) -> String {
     let mut o = String::with_capacity(s.len());
     for c in s.chars() {
         match c {
@@ -19,12 +19,12 @@ fn esc(s: &str) -> String {
 }
 
 /// Shortest text that reads back as the same f64.
-fn real(v: f64) -> String {
+pub(crate) fn real(v: f64) -> String {
     let s = format!("{v:?}");
     s.strip_suffix(".0").map(str::to_owned).unwrap_or(s)
 }
 
-fn flag(b: bool) -> &'static str {
+pub(crate) fn flag(b: bool) -> &'static str {
     if b {
         "true"
     } else {
@@ -32,7 +32,7 @@ fn flag(b: bool) -> &'static str {
     }
 }
 
-fn used_units(md: &ModelDescription) -> Vec<&'static crate::units::UnitDef> {
+pub(crate) fn used_units(md: &ModelDescription) -> Vec<&'static crate::units::UnitDef> {
     let mut out: Vec<&'static crate::units::UnitDef> = Vec::new();
     for v in md.variables {
         if let Some(u) = v.unit.and_then(crate::units::lookup) {
@@ -88,7 +88,7 @@ fn scalar_variable(o: &mut String, v: &Var) {
     o.push_str("/>\n    </ScalarVariable>\n");
 }
 
-fn as_xml(ty: crate::variables::VarType, m: f64) -> String {
+pub(crate) fn as_xml(ty: crate::variables::VarType, m: f64) -> String {
     if ty == crate::variables::VarType::Integer {
         format!("{}", m as i64)
     } else {

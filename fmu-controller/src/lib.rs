@@ -533,6 +533,13 @@ fn apply_start(m: &mut ControllerFmu, v: &Var) -> Result<(), String> {
 
 export_fmu!(ControllerFmu);
 
+impl hevsim_fmi2::fmi3::Fmi3 for ControllerFmu {
+    fn fmi3_variables() -> &'static hevsim_fmi2::fmi3::Fmi3Variables {
+        &hevsim_model_description::controller::FMI3
+    }
+}
+hevsim_fmi2::export_fmu3!(ControllerFmu);
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -250,3 +250,10 @@ fn apply_start(p: &mut PlantParams, v: &Var) -> Result<(), String> {
 }
 
 export_fmu!(PlantFmu);
+
+impl hevsim_fmi2::fmi3::Fmi3 for PlantFmu {
+    fn fmi3_variables() -> &'static hevsim_fmi2::fmi3::Fmi3Variables {
+        &hevsim_model_description::plant::FMI3
+    }
+}
+hevsim_fmi2::export_fmu3!(PlantFmu);

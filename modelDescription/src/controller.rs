@@ -7,6 +7,7 @@
 //! experiment step it at 1 s.
 
 use crate::powertrain_params::POWERTRAIN_PARAMETERS;
+use hevsim_fmi2::fmi3::Fmi3Variables;
 use hevsim_fmi2::{variables, Capabilities, ModelDescription, Var, LOG_CATEGORIES};
 
 variables! {
@@ -131,4 +132,13 @@ pub static DESCRIPTION: ModelDescription = ModelDescription {
     default_experiment: Some((0.0, 500.0, 1.0)),
     variables: &ALL,
     index: hevsim_fmi2::variables::VarIndex::new(),
+};
+
+/// Value reference of the FMI 3.0 description's independent variable `time`.
+pub const TIME_VR: u32 = 400;
+
+/// The FMI 3.0 description's own variables: only `time` (the controller takes no input derivatives).
+pub static FMI3: Fmi3Variables = Fmi3Variables {
+    time_vr: TIME_VR,
+    input_derivatives: &[],
 };

@@ -3,7 +3,8 @@
 //!
 //! Value-reference ranges: 0-49 inputs and outputs, 100-149 powertrain constants (shared by the plant and by the
 //! controller's ECMS model, same names and references in both FMUs), 200-249 plant-only parameters, 300-349
-//! controller-only parameters.
+//! controller-only parameters, 400-449 the variables only the FMI 3.0 descriptions have (`time`, input derivatives;
+//! FMI 3.0 wants value references unique over all types, which the tables keep).
 
 pub mod controller;
 pub mod plant;

@@ -1,6 +1,7 @@
 //! HevPlant: the parallel HEV.
 
 use crate::powertrain_params::POWERTRAIN_PARAMETERS;
+use hevsim_fmi2::fmi3::{Fmi3Variables, InputDerivative};
 use hevsim_fmi2::{variables, Capabilities, ModelDescription, Var, LOG_CATEGORIES};
 use hevsim_powertrain::params::PlantParams;
 
@@ -72,6 +73,25 @@ pub static DESCRIPTION: ModelDescription = ModelDescription {
     default_experiment: Some((0.0, 1369.0, 1.0)),
     variables: &ALL,
     index: hevsim_fmi2::variables::VarIndex::new(),
+};
+
+/// Value references of the variables only the FMI 3.0 description has.
+pub mod vr3 {
+    pub const TIME: u32 = 400;
+    pub const DER_SPEED_REF: u32 = 401;
+}
+
+/// The FMI 3.0 description's own variables: `time`, and the slope of speed_ref as an input (FMI 3.0 has no
+/// fmi2SetRealInputDerivatives; setting `der(speed_ref)` is the same as that call with order 1).
+pub static FMI3: Fmi3Variables = Fmi3Variables {
+    time_vr: vr3::TIME,
+    input_derivatives: &[InputDerivative {
+        name: "der(speed_ref)",
+        vr: vr3::DER_SPEED_REF,
+        of: vr::SPEED_REF,
+        unit: Some("m/s2"),
+        description: "Slope of speed_ref over the coming step (speed_ref is then followed linearly); 0 holds speed_ref",
+    }],
 };
 
 /// The [`PlantParams`] field behind a plant-only Real parameter.

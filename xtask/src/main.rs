@@ -3,7 +3,9 @@
 //! - `cargo xtask fmus [--debug] [--platform linux64|win64]`: builds the FMU cdylibs and writes
 //!   target/fmu/<modelIdentifier>.fmu, each with binaries/linux64/<modelIdentifier>.so and
 //!   binaries/win64/<modelIdentifier>.dll, the modelDescription.xml generated from its variable table, and
-//!   resources/ (the component maps with their provenance). The Windows DLLs are cross-compiled for
+//!   resources/ (the component maps with their provenance); and the FMI 3.0 FMUs target/fmu/fmi3/<modelIdentifier>.fmu
+//!   from the same binaries (binaries/x86_64-linux/, binaries/x86_64-windows/) and the FMI 3.0 description of the
+//!   same variable table. The Windows DLLs are cross-compiled for
 //!   `x86_64-pc-windows-gnu` with mingw-w64 (see `platform.rs`); by default they are built when that toolchain is
 //!   present and left out, with a note saying how to install it, when it is not. `--platform` builds one only.
 //! - `cargo xtask reproduce [ARGS]`: the main job: builds the FMUs and the master, then runs
@@ -16,6 +18,7 @@
 //!   the pytest harness in tests/python against target/fmu. It installs what the Windows part needs when it is
 //!   missing (`platform::ensure_windows_toolchain`), so no test is skipped.
 
+use hevsim_fmi2::fmi3::Fmi3Variables;
 use hevsim_fmi2::ModelDescription;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -27,6 +30,7 @@ use platform::{Platform, Platforms};
 struct FmuSpec {
     package: &'static str,
     description: &'static ModelDescription,
+    fmi3: &'static Fmi3Variables,
 }
 
 fn fmus() -> Vec<FmuSpec> {
@@ -34,10 +38,12 @@ fn fmus() -> Vec<FmuSpec> {
         FmuSpec {
             package: "fmu-plant",
             description: &hevsim_model_description::plant::DESCRIPTION,
+            fmi3: &hevsim_model_description::plant::FMI3,
         },
         FmuSpec {
             package: "fmu-controller",
             description: &hevsim_model_description::controller::DESCRIPTION,
+            fmi3: &hevsim_model_description::controller::FMI3,
         },
     ]
 }
@@ -128,8 +134,8 @@ fn fmus_args(args: &[String]) -> Result<(bool, Platforms), String> {
 fn build_fmus(debug: bool, platforms: Platforms) -> Result<Vec<PathBuf>, String> {
     let specs = fmus();
     for s in &specs {
-        s.description
-            .validate()
+        s.fmi3
+            .validate(s.description)
             .map_err(|e| format!("{}: variable table: {e}", s.description.model_identifier))?;
     }
     let chosen = platforms.resolve()?;
@@ -156,7 +162,8 @@ fn build_fmus(debug: bool, platforms: Platforms) -> Result<Vec<PathBuf>, String>
     }
     let profile = if debug { "debug" } else { "release" };
     let out_dir = target_dir().join("fmu");
-    std::fs::create_dir_all(&out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
+    let out3 = out_dir.join("fmi3");
+    std::fs::create_dir_all(&out3).map_err(|e| format!("{}: {e}", out3.display()))?;
     let mut written = Vec::new();
     for s in &specs {
         let id = s.description.model_identifier;
@@ -170,8 +177,26 @@ fn build_fmus(debug: bool, platforms: Platforms) -> Result<Vec<PathBuf>, String>
             })
             .collect();
         let fmu = out_dir.join(format!("{id}.fmu"));
-        package(s.description, &binaries, &fmu)?;
+        package(&s.description.xml(), &binaries, &fmu)?;
         written.push(fmu);
+        // The FMI 3.0 FMU: the same binaries (they export both standards' functions) under FMI 3.0's platform
+        // names, and the FMI 3.0 description of the same table.
+        let binaries3: Vec<(String, PathBuf)> = chosen
+            .iter()
+            .map(|p| {
+                (
+                    p.fmi3_binary_in_fmu(id),
+                    p.built_binary(&target_dir(), profile, id),
+                )
+            })
+            .collect();
+        let fmu3 = out_dir.join("fmi3").join(format!("{id}.fmu"));
+        package(
+            &hevsim_fmi2::fmi3::xml::xml(s.description, s.fmi3),
+            &binaries3,
+            &fmu3,
+        )?;
+        written.push(fmu3);
     }
     let names: Vec<&str> = chosen.iter().map(|p| p.name()).collect();
     eprintln!(
@@ -183,7 +208,7 @@ fn build_fmus(debug: bool, platforms: Platforms) -> Result<Vec<PathBuf>, String>
 
 /// Writes the FMU archive: modelDescription.xml, each `(name in the archive, built file)` binary, and resources/.
 fn package(
-    md: &ModelDescription,
+    model_description: &str,
     binaries: &[(String, PathBuf)],
     fmu: &Path,
 ) -> Result<(), String> {
@@ -199,7 +224,7 @@ fn package(
             .map_err(|e| format!("{name}: {e}"))?;
         zip.write_all(bytes).map_err(|e| format!("{name}: {e}"))
     };
-    add("modelDescription.xml", md.xml().as_bytes(), 0o644)?;
+    add("modelDescription.xml", model_description.as_bytes(), 0o644)?;
     for (name, built) in binaries {
         let binary = std::fs::read(built).map_err(|e| format!("{}: {e}", built.display()))?;
         add(name, &binary, 0o755)?;

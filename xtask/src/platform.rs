@@ -83,6 +83,14 @@ impl Platform {
         }
     }
 
+    /// The binary's name inside the FMI 3.0 FMU: `binaries/<architecture>-<system>/<modelIdentifier>.<so|dll>`.
+    pub fn fmi3_binary_in_fmu(self, id: &str) -> String {
+        match self {
+            Platform::Linux64 => format!("binaries/x86_64-linux/{id}.so"),
+            Platform::Win64 => format!("binaries/x86_64-windows/{id}.dll"),
+        }
+    }
+
     /// Where cargo writes the cdylib of `id`.
     pub fn built_binary(self, target_dir: &Path, profile: &str, id: &str) -> PathBuf {
         match self {
