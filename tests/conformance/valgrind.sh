@@ -12,7 +12,8 @@
 # TEST_FILE_STEMS: one stem of tests/*.rs, or several separated by commas, each run in turn with LIBTEST_ARGS.
 # The default set is every suite that calls into the FMUs with arguments or call orders a well-behaved importer
 # would not use: arguments (bad arguments), state_machine (every function in every state), fmu_state (garbage,
-# truncated and corrupt FMU states) and fuzz_calls (random call sequences). Under valgrind the property-based tests
+# truncated and corrupt FMU states), fuzz_calls (random call sequences) and fmi3_calls (the same four for the FMI 3.0
+# entry points). Under valgrind the property-based tests
 # run PROPTEST_CASES cases (default here 64, a quarter of their 256 without valgrind, which would take about
 # 45 s more): 1 to 2 minutes in all on 2 cores, most of it fmu_state's every truncation of a saved state.
 #
@@ -21,7 +22,7 @@
 # 2 a test binary could not be built or valgrind is missing.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-stems=${1:-arguments,state_machine,fmu_state,fuzz_calls}
+stems=${1:-arguments,state_machine,fmu_state,fuzz_calls,fmi3_calls}
 shift || true
 command -v valgrind >/dev/null || { echo "valgrind.sh: valgrind is not installed" >&2; exit 2; }
 overall=0

@@ -202,3 +202,44 @@ def test_step_mode_out_arguments_time_and_input_derivative(tmp_path):
     assert "stopTime" in f.text()
     s.terminate()
     s.freeInstance()
+
+
+@pytest.mark.parametrize("name", ["HevPlant", "HevController"])
+def test_fmi3_fmus_carry_the_three_platforms(name):
+    import fmpy
+    import zipfile
+    fmu = fmu3_path(name)
+    # fmpy 0.3.32 reports x86_64-linux and x86_64-windows by their FMI 2.0 names and does not look for ARM Linux.
+    assert sorted(fmpy.supported_platforms(str(fmu))) == ["linux64", "win64"]
+    with zipfile.ZipFile(fmu) as z:
+        binaries = sorted(n for n in z.namelist() if n.startswith("binaries/"))
+    assert binaries == [f"binaries/aarch64-linux/{name}.so", f"binaries/x86_64-linux/{name}.so",
+                        f"binaries/x86_64-windows/{name}.dll"]
+
+
+def needed_libraries(elf):
+    """The DT_NEEDED entries of a 64-bit little-endian ELF shared object, read without tools."""
+    def u(off, n):
+        return int.from_bytes(elf[off:off + n], "little")
+    assert elf[:4] == b"\x7fELF" and elf[4] == 2 and elf[5] == 1
+    shoff, shentsize, shnum = u(0x28, 8), u(0x3A, 2), u(0x3C, 2)
+    sections = [(u(shoff + i * shentsize + 4, 4), u(shoff + i * shentsize + 0x18, 8),
+                 u(shoff + i * shentsize + 0x20, 8), u(shoff + i * shentsize + 0x28, 4)) for i in range(shnum)]
+    dyn = next(s for s in sections if s[0] == 6)  # SHT_DYNAMIC; its sh_link is the string table
+    strtab = sections[dyn[3]][1]
+    out = []
+    for off in range(dyn[1], dyn[1] + dyn[2], 16):
+        tag, val = u(off, 8), u(off + 8, 8)
+        if tag == 1:  # DT_NEEDED
+            end = elf.index(b"\0", strtab + val)
+            out.append(elf[strtab + val:end].decode())
+    return out
+
+
+@pytest.mark.parametrize("name", ["HevPlant", "HevController"])
+def test_aarch64_binary_needs_only_glibc_and_the_gcc_unwinder(name):
+    import zipfile
+    with zipfile.ZipFile(fmu3_path(name)) as z:
+        elf = z.read(f"binaries/aarch64-linux/{name}.so")
+    assert int.from_bytes(elf[0x12:0x14], "little") == 183  # EM_AARCH64
+    assert sorted(needed_libraries(elf)) == ["libc.so.6", "libgcc_s.so.1", "libm.so.6"]

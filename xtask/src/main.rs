@@ -1,6 +1,6 @@
 //! Project tasks.
 //!
-//! - `cargo xtask fmus [--debug] [--platform linux64|win64]`: builds the FMU cdylibs and writes
+//! - `cargo xtask fmus [--debug] [--platform linux64|win64|aarch64-linux]`: builds the FMU cdylibs and writes
 //!   target/fmu/<modelIdentifier>.fmu, each with binaries/linux64/<modelIdentifier>.so and
 //!   binaries/win64/<modelIdentifier>.dll, the modelDescription.xml generated from its variable table, and
 //!   resources/ (the component maps with their provenance); and the FMI 3.0 FMUs target/fmu/fmi3/<modelIdentifier>.fmu
@@ -15,8 +15,10 @@
 //!   --release`, the conformance suite's argument, state-machine, FMU-state and random call-sequence tests under
 //!   valgrind, the same suites, the thread suite and UDDS runs built for Windows and run under Wine against the
 //!   win64 DLLs (`platform::WINE_SUITES`; also the Q-table file's unit tests, `platform::WINE_UNIT_TESTS`), then
-//!   the pytest harness in tests/python against target/fmu. It installs what the Windows part needs when it is
-//!   missing (`platform::ensure_windows_toolchain`), so no test is skipped.
+//!   the UDDS runs built for aarch64-linux and run under qemu-user against the aarch64 binaries of the FMI 3.0 FMUs
+//!   (`platform::QEMU_SUITES`), then the pytest harness in tests/python against target/fmu. It installs what the
+//!   Windows and aarch64 parts need when it is missing (`platform::ensure_windows_toolchain`,
+//!   `platform::ensure_aarch64_toolchain`), so no test is skipped.
 
 use hevsim_fmi2::fmi3::Fmi3Variables;
 use hevsim_fmi2::ModelDescription;
@@ -101,7 +103,7 @@ fn main() -> ExitCode {
             }
         },
         _ => {
-            eprintln!("usage: cargo xtask fmus [--debug] [--platform linux64|win64] | reproduce [hevsim reproduce args] | test [pytest args] | venv");
+            eprintln!("usage: cargo xtask fmus [--debug] [--platform linux64|win64|aarch64-linux] | reproduce [hevsim reproduce args] | test [pytest args] | venv");
             ExitCode::FAILURE
         }
     }
@@ -118,12 +120,12 @@ fn fmus_args(args: &[String]) -> Result<(bool, Platforms), String> {
             "--platform" => {
                 let name = it
                     .next()
-                    .ok_or("--platform needs a value: linux64 or win64")?;
+                    .ok_or("--platform needs a value: linux64, win64 or aarch64-linux")?;
                 platforms = Platforms::Only(Platform::parse(name)?);
             }
             other => {
                 return Err(format!(
-                    "unknown argument {other:?}: expected --debug or --platform linux64|win64"
+                    "unknown argument {other:?}: expected --debug or --platform linux64|win64|aarch64-linux"
                 ))
             }
         }
@@ -169,11 +171,9 @@ fn build_fmus(debug: bool, platforms: Platforms) -> Result<Vec<PathBuf>, String>
         let id = s.description.model_identifier;
         let binaries: Vec<(String, PathBuf)> = chosen
             .iter()
-            .map(|p| {
-                (
-                    p.binary_in_fmu(id),
-                    p.built_binary(&target_dir(), profile, id),
-                )
+            .filter_map(|p| {
+                p.binary_in_fmu(id)
+                    .map(|name| (name, p.built_binary(&target_dir(), profile, id)))
             })
             .collect();
         let fmu = out_dir.join(format!("{id}.fmu"));
@@ -198,10 +198,16 @@ fn build_fmus(debug: bool, platforms: Platforms) -> Result<Vec<PathBuf>, String>
         )?;
         written.push(fmu3);
     }
-    let names: Vec<&str> = chosen.iter().map(|p| p.name()).collect();
+    let fmi2: Vec<&str> = chosen
+        .iter()
+        .filter(|p| p.binary_in_fmu("").is_some())
+        .map(|p| p.name())
+        .collect();
+    let fmi3: Vec<&str> = chosen.iter().map(|p| p.name()).collect();
     eprintln!(
-        "xtask fmus: binaries for {} in each FMU",
-        names.join(" and ")
+        "xtask fmus: binaries for {} in each FMI 2.0 FMU, for {} in each FMI 3.0 FMU",
+        fmi2.join(" and "),
+        fmi3.join(" and ")
     );
     Ok(written)
 }
@@ -307,6 +313,7 @@ fn python_env() -> Result<PathBuf, String> {
 fn run_tests(pytest_args: &[String]) -> Result<(), String> {
     let py = python_env()?;
     platform::ensure_windows_toolchain()?;
+    platform::ensure_aarch64_toolchain()?;
     build_fmus(false, Platforms::All)?;
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     // HEVSIM_PYTHON: the interpreter whose libpython the master loads for pythonfmu FMUs, and that builds them.
@@ -320,7 +327,7 @@ fn run_tests(pytest_args: &[String]) -> Result<(), String> {
     run(Command::new("bash")
         .args([
             "tests/conformance/valgrind.sh",
-            "arguments,state_machine,fmu_state,fuzz_calls",
+            "arguments,state_machine,fmu_state,fuzz_calls,fmi3_calls",
         ])
         .env("HEVSIM_FMU_DIR", target_dir().join("fmu"))
         .current_dir(root()))?;
@@ -350,6 +357,20 @@ fn run_tests(pytest_args: &[String]) -> Result<(), String> {
             platform::WINE_RUNNER_VAR,
             root().join(platform::WINE_RUNNER),
         )
+        .current_dir(root()))?;
+    // The UDDS runs again with the aarch64-linux binaries of the FMI 3.0 FMUs, under qemu-user (the runner in
+    // .cargo/config.toml), compared with the linux64 record.
+    run(Command::new(&cargo)
+        .args([
+            "test",
+            "--release",
+            "--no-fail-fast",
+            "-p",
+            "hevsim-conformance",
+        ])
+        .args(["--target", platform::AARCH64_TARGET])
+        .args(platform::QEMU_SUITES.iter().flat_map(|t| ["--test", t]))
+        .env("HEVSIM_FMU_DIR", target_dir().join("fmu"))
         .current_dir(root()))?;
     // The `hevsim` Python package (python/, the Gymnasium environment) into the same environment.
     let venv = py.parent().and_then(Path::parent).ok_or("no venv")?;

@@ -17,6 +17,8 @@
 //! - `udds_episode.rs`: learning runs over UDDS, the same on linux64 and win64.
 //! - `win64_binaries.rs`: the win64 DLLs' export and import tables (read on the build machine).
 //!
+//! Built for `aarch64-unknown-linux-gnu` (run under qemu-user), they load `binaries/aarch64-linux/*.so` of the FMI
+//! 3.0 FMUs in `fmi3/`.
 //! Built for `x86_64-pc-windows-gnu`, the suites load `binaries/win64/*.dll` instead of `binaries/linux64/*.so`;
 //! `wine/run.sh` runs them under Wine (`cargo xtask test` does, see its `platform::WINE_SUITES`).
 //!
@@ -261,13 +263,39 @@ pub fn file_uri(path: &Path) -> String {
     uri
 }
 
-/// The FMI 2.0 platform folder and file name of a model identifier's binary for the platform of this build.
+/// The platform folder and file name of a model identifier's binary for the platform of this build: FMI 2.0's,
+/// or on aarch64 FMI 3.0's (FMI 2.0 names no ARM platform; see [`load`]).
 pub fn binary_in_fmu(id: &str) -> String {
     if cfg!(windows) {
         format!("binaries/win64/{id}.dll")
+    } else if cfg!(target_arch = "aarch64") {
+        format!("binaries/aarch64-linux/{id}.so")
     } else {
         format!("binaries/linux64/{id}.so")
     }
+}
+
+/// On aarch64 the binary comes from the FMI 3.0 FMU `fmi3/<id>.fmu` beside the FMI 2.0 one: it is the same binary,
+/// exporting the FMI 2.0 functions these suites call as well, and FMI 2.0 has no aarch64 platform folder.
+fn extract_aarch64_binary(dir: &Path, id: &str, out: &Path) {
+    let path = dir.join("fmi3").join(format!("{id}.fmu"));
+    let file = std::fs::File::open(&path).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e}: the aarch64 binaries are in the FMI 3.0 FMUs (`cargo xtask fmus`)",
+            path.display()
+        )
+    });
+    let mut zip = zip::ZipArchive::new(file)
+        .unwrap_or_else(|e| panic!("{}: not a zip archive: {e}", path.display()));
+    let name = binary_in_fmu(id);
+    let mut entry = zip
+        .by_name(&name)
+        .unwrap_or_else(|e| panic!("{}: {name}: {e}", path.display()));
+    let target = out.join(&name);
+    std::fs::create_dir_all(target.parent().unwrap()).unwrap();
+    let mut f =
+        std::fs::File::create(&target).unwrap_or_else(|e| panic!("{}: {e}", target.display()));
+    std::io::copy(&mut entry, &mut f).unwrap_or_else(|e| panic!("{}: {e}", target.display()));
 }
 
 fn attribute<'a>(xml: &'a str, name: &str) -> Option<&'a str> {
@@ -312,6 +340,9 @@ fn load(kind: Kind) -> Fmu {
              FMUs with `cargo xtask fmus`",
             path.display()
         );
+    }
+    if cfg!(target_arch = "aarch64") {
+        extract_aarch64_binary(&dir, kind.id(), &out);
     }
     let so = out.join(binary_in_fmu(kind.id()));
     let lib = unsafe { libloading::Library::new(&so) }

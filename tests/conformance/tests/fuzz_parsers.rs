@@ -7,7 +7,7 @@
 //! Bounded by `PROPTEST_CASES` (default 256; the archive tests use a quarter of it).
 //!
 //! Unix only: the master is built for Unix only.
-#![cfg(unix)]
+#![cfg(all(unix, target_arch = "x86_64"))]
 
 use hevsim::fmi::archive::{safe_components, ExtractLimits, ExtractedFmu};
 use hevsim::ParsedModelDescription;

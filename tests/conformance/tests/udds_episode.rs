@@ -6,7 +6,8 @@
 //! linux64 binaries it ran. The win64 build (run under Wine by `cargo xtask test`, after `cargo test`) runs the
 //! same episodes with the win64 DLLs of the same FMUs and compares with that record to 1e-6 relative (the platforms'
 //! maths libraries may differ in the last bits); a missing record or one of other binaries fails it, naming the
-//! command that writes it. The Q-table file lives in a folder whose name holds a space and a non-ASCII letter, given
+//! command that writes it. The aarch64-linux build (under qemu-user, with the aarch64 binaries of the FMI 3.0 FMUs)
+//! compares with the same record in the same way. The Q-table file lives in a folder whose name holds a space and a non-ASCII letter, given
 //! to the controller as a path of the platform (`C:\...` on Windows).
 
 use hevsim_conformance::*;
@@ -125,7 +126,12 @@ fn close(a: f64, b: f64) -> bool {
 #[test]
 fn udds_runs_give_the_same_fuel_and_soc_on_every_platform() {
     let here = episodes();
-    if cfg!(windows) {
+    let platform = if cfg!(windows) {
+        "win64"
+    } else {
+        "aarch64-linux"
+    };
+    if cfg!(windows) || cfg!(target_arch = "aarch64") {
         let path = record_path();
         let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
             panic!(
@@ -147,9 +153,19 @@ fn udds_runs_give_the_same_fuel_and_soc_on_every_platform() {
         for (i, (w, l)) in here.iter().zip(theirs).enumerate() {
             for key in ["fuel_g", "final_soc", "r_tot"] {
                 let (a, b) = (w[key].as_f64().unwrap(), l[key].as_f64().unwrap());
+                // Whether the platforms agree to the bit is a measurement, shown with --nocapture.
+                let same = if a.to_bits() == b.to_bits() {
+                    "identical"
+                } else {
+                    "differ"
+                };
+                eprintln!(
+                    "run {}: {key}: {platform} {a:?}, linux64 {b:?}: {same}",
+                    i + 1
+                );
                 assert!(
                     close(a, b),
-                    "run {}: {key}: win64 {a} vs linux64 {b}",
+                    "run {}: {key}: {platform} {a} vs linux64 {b}",
                     i + 1
                 );
             }
