@@ -243,3 +243,19 @@ def test_aarch64_binary_needs_only_glibc_and_the_gcc_unwinder(name):
         elf = z.read(f"binaries/aarch64-linux/{name}.so")
     assert int.from_bytes(elf[0x12:0x14], "little") == 183  # EM_AARCH64
     assert sorted(needed_libraries(elf)) == ["libc.so.6", "libgcc_s.so.1", "libm.so.6"]
+
+
+@pytest.mark.parametrize("name", ["HevPlant", "HevController"])
+def test_fmutool_check_is_clean(name):
+    """fmu-manipulation-toolbox's conformity (XSD) and semantic checks of FMI 3.0, nothing logged above INFO."""
+    import os
+    import pathlib
+    import subprocess
+    exe = pathlib.Path(os.sys.executable).parent / "fmutool"
+    r = subprocess.run([str(exe), "-input", str(fmu3_path(name)), "-check"], capture_output=True, text=True)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out
+    levels = [line.split("|", 1)[0].strip() for line in out.splitlines() if "|" in line]
+    assert all(lv == "INFO" for lv in levels), out
+    assert "seems to be compliant with FMI-3.0" in out, out
+    assert "No semantic error against the FMI-3 standard" in out, out
