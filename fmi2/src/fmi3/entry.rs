@@ -76,7 +76,9 @@ const fn mask(states: &[State]) -> u8 {
 
 use State::*;
 const ANY: u8 = mask(&ALL_STATES);
+/// FMI 3.0 lets an importer read values in Instantiated as well (the start values; FMI 2.0 does not).
 const GETTABLE: u8 = mask(&[
+    Instantiated,
     InitializationMode,
     StepMode,
     StepDiscarded,

@@ -377,7 +377,7 @@ fn every_function_in_every_state_is_answered_as_the_state_machine_says() {
             let i = in_state(fmu, st);
             assert_eq!(
                 i.get_f64(fmu.output()).0,
-                ok(&[Init, Step, Terminated]),
+                ok(&[Instantiated, Init, Step, Terminated]),
                 "{st:?}"
             );
             assert_eq!(
