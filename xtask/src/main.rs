@@ -1,9 +1,11 @@
 //! Project tasks.
 //!
-//! - `cargo xtask fmus [--debug] [--platform linux64|win64]`: builds the FMU cdylibs and writes
+//! - `cargo xtask fmus [--debug] [--platform linux64|win64|aarch64-linux]`: builds the FMU cdylibs and writes
 //!   target/fmu/<modelIdentifier>.fmu, each with binaries/linux64/<modelIdentifier>.so and
 //!   binaries/win64/<modelIdentifier>.dll, the modelDescription.xml generated from its variable table, and
-//!   resources/ (the component maps with their provenance). The Windows DLLs are cross-compiled for
+//!   resources/ (the component maps with their provenance); and the FMI 3.0 FMUs target/fmu/fmi3/<modelIdentifier>.fmu
+//!   from the same binaries (binaries/x86_64-linux/, binaries/x86_64-windows/) and the FMI 3.0 description of the
+//!   same variable table. The Windows DLLs are cross-compiled for
 //!   `x86_64-pc-windows-gnu` with mingw-w64 (see `platform.rs`); by default they are built when that toolchain is
 //!   present and left out, with a note saying how to install it, when it is not. `--platform` builds one only.
 //! - `cargo xtask reproduce [ARGS]`: the main job: builds the FMUs and the master, then runs
@@ -15,9 +17,12 @@
 //!   --release`, the conformance suite's argument, state-machine, FMU-state and random call-sequence tests under
 //!   valgrind, the same suites, the thread suite and UDDS runs built for Windows and run under Wine against the
 //!   win64 DLLs (`platform::WINE_SUITES`; also the Q-table file's unit tests, `platform::WINE_UNIT_TESTS`), then
-//!   the pytest harness in tests/python against target/fmu. It installs what the Windows part needs when it is
-//!   missing (`platform::ensure_windows_toolchain`), so no test is skipped.
+//!   the UDDS runs built for aarch64-linux and run under qemu-user against the aarch64 binaries of the FMI 3.0 FMUs
+//!   (`platform::QEMU_SUITES`), then the pytest harness in tests/python against target/fmu. It installs what the
+//!   Windows and aarch64 parts need when it is missing (`platform::ensure_windows_toolchain`,
+//!   `platform::ensure_aarch64_toolchain`), so no test is skipped.
 
+use hevsim_fmi2::fmi3::Fmi3Variables;
 use hevsim_fmi2::ModelDescription;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -30,6 +35,7 @@ use platform::{Platform, Platforms};
 struct FmuSpec {
     package: &'static str,
     description: &'static ModelDescription,
+    fmi3: &'static Fmi3Variables,
 }
 
 fn fmus() -> Vec<FmuSpec> {
@@ -37,10 +43,12 @@ fn fmus() -> Vec<FmuSpec> {
         FmuSpec {
             package: "fmu-plant",
             description: &hevsim_model_description::plant::DESCRIPTION,
+            fmi3: &hevsim_model_description::plant::FMI3,
         },
         FmuSpec {
             package: "fmu-controller",
             description: &hevsim_model_description::controller::DESCRIPTION,
+            fmi3: &hevsim_model_description::controller::FMI3,
         },
     ]
 }
@@ -107,7 +115,7 @@ fn main() -> ExitCode {
             }
         },
         _ => {
-            eprintln!("usage: cargo xtask fmus [--debug] [--platform linux64|win64] | reproduce [hevsim reproduce args] | test [pytest args] | cross-check [--out DIR] | venv");
+            eprintln!("usage: cargo xtask fmus [--debug] [--platform linux64|win64|aarch64-linux] | reproduce [hevsim reproduce args] | test [pytest args] | cross-check [--out DIR] | venv");
             ExitCode::FAILURE
         }
     }
@@ -124,12 +132,12 @@ fn fmus_args(args: &[String]) -> Result<(bool, Platforms), String> {
             "--platform" => {
                 let name = it
                     .next()
-                    .ok_or("--platform needs a value: linux64 or win64")?;
+                    .ok_or("--platform needs a value: linux64, win64 or aarch64-linux")?;
                 platforms = Platforms::Only(Platform::parse(name)?);
             }
             other => {
                 return Err(format!(
-                    "unknown argument {other:?}: expected --debug or --platform linux64|win64"
+                    "unknown argument {other:?}: expected --debug or --platform linux64|win64|aarch64-linux"
                 ))
             }
         }
@@ -140,8 +148,8 @@ fn fmus_args(args: &[String]) -> Result<(bool, Platforms), String> {
 fn build_fmus(debug: bool, platforms: Platforms) -> Result<Vec<PathBuf>, String> {
     let specs = fmus();
     for s in &specs {
-        s.description
-            .validate()
+        s.fmi3
+            .validate(s.description)
             .map_err(|e| format!("{}: variable table: {e}", s.description.model_identifier))?;
     }
     let chosen = platforms.resolve()?;
@@ -168,34 +176,57 @@ fn build_fmus(debug: bool, platforms: Platforms) -> Result<Vec<PathBuf>, String>
     }
     let profile = if debug { "debug" } else { "release" };
     let out_dir = target_dir().join("fmu");
-    std::fs::create_dir_all(&out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
+    let out3 = out_dir.join("fmi3");
+    std::fs::create_dir_all(&out3).map_err(|e| format!("{}: {e}", out3.display()))?;
     let mut written = Vec::new();
     for s in &specs {
         let id = s.description.model_identifier;
         let binaries: Vec<(String, PathBuf)> = chosen
             .iter()
+            .filter_map(|p| {
+                p.binary_in_fmu(id)
+                    .map(|name| (name, p.built_binary(&target_dir(), profile, id)))
+            })
+            .collect();
+        let fmu = out_dir.join(format!("{id}.fmu"));
+        package(&s.description.xml(), &binaries, &fmu)?;
+        written.push(fmu);
+        // The FMI 3.0 FMU: the same binaries (they export both standards' functions) under FMI 3.0's platform
+        // names, and the FMI 3.0 description of the same table.
+        let binaries3: Vec<(String, PathBuf)> = chosen
+            .iter()
             .map(|p| {
                 (
-                    p.binary_in_fmu(id),
+                    p.fmi3_binary_in_fmu(id),
                     p.built_binary(&target_dir(), profile, id),
                 )
             })
             .collect();
-        let fmu = out_dir.join(format!("{id}.fmu"));
-        package(s.description, &binaries, &fmu)?;
-        written.push(fmu);
+        let fmu3 = out_dir.join("fmi3").join(format!("{id}.fmu"));
+        package(
+            &hevsim_fmi2::fmi3::xml::xml(s.description, s.fmi3),
+            &binaries3,
+            &fmu3,
+        )?;
+        written.push(fmu3);
     }
-    let names: Vec<&str> = chosen.iter().map(|p| p.name()).collect();
+    let fmi2: Vec<&str> = chosen
+        .iter()
+        .filter(|p| p.binary_in_fmu("").is_some())
+        .map(|p| p.name())
+        .collect();
+    let fmi3: Vec<&str> = chosen.iter().map(|p| p.name()).collect();
     eprintln!(
-        "xtask fmus: binaries for {} in each FMU",
-        names.join(" and ")
+        "xtask fmus: binaries for {} in each FMI 2.0 FMU, for {} in each FMI 3.0 FMU",
+        fmi2.join(" and "),
+        fmi3.join(" and ")
     );
     Ok(written)
 }
 
 /// Writes the FMU archive: modelDescription.xml, each `(name in the archive, built file)` binary, and resources/.
 fn package(
-    md: &ModelDescription,
+    model_description: &str,
     binaries: &[(String, PathBuf)],
     fmu: &Path,
 ) -> Result<(), String> {
@@ -211,7 +242,7 @@ fn package(
             .map_err(|e| format!("{name}: {e}"))?;
         zip.write_all(bytes).map_err(|e| format!("{name}: {e}"))
     };
-    add("modelDescription.xml", md.xml().as_bytes(), 0o644)?;
+    add("modelDescription.xml", model_description.as_bytes(), 0o644)?;
     for (name, built) in binaries {
         let binary = std::fs::read(built).map_err(|e| format!("{}: {e}", built.display()))?;
         add(name, &binary, 0o755)?;
@@ -294,6 +325,7 @@ fn python_env() -> Result<PathBuf, String> {
 fn run_tests(pytest_args: &[String]) -> Result<(), String> {
     let py = python_env()?;
     platform::ensure_windows_toolchain()?;
+    platform::ensure_aarch64_toolchain()?;
     build_fmus(false, Platforms::All)?;
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     // HEVSIM_PYTHON: the interpreter whose libpython the master loads for pythonfmu FMUs, and that builds them.
@@ -307,7 +339,7 @@ fn run_tests(pytest_args: &[String]) -> Result<(), String> {
     run(Command::new("bash")
         .args([
             "tests/conformance/valgrind.sh",
-            "arguments,state_machine,fmu_state,fuzz_calls",
+            "arguments,state_machine,fmu_state,fuzz_calls,fmi3_calls",
         ])
         .env("HEVSIM_FMU_DIR", target_dir().join("fmu"))
         .current_dir(root()))?;
@@ -337,6 +369,20 @@ fn run_tests(pytest_args: &[String]) -> Result<(), String> {
             platform::WINE_RUNNER_VAR,
             root().join(platform::WINE_RUNNER),
         )
+        .current_dir(root()))?;
+    // The UDDS runs again with the aarch64-linux binaries of the FMI 3.0 FMUs, under qemu-user (the runner in
+    // .cargo/config.toml), compared with the linux64 record.
+    run(Command::new(&cargo)
+        .args([
+            "test",
+            "--release",
+            "--no-fail-fast",
+            "-p",
+            "hevsim-conformance",
+        ])
+        .args(["--target", platform::AARCH64_TARGET])
+        .args(platform::QEMU_SUITES.iter().flat_map(|t| ["--test", t]))
+        .env("HEVSIM_FMU_DIR", target_dir().join("fmu"))
         .current_dir(root()))?;
     // The `hevsim` Python package (python/, the Gymnasium environment) into the same environment.
     let venv = py.parent().and_then(Path::parent).ok_or("no venv")?;
