@@ -60,11 +60,24 @@ def simulate_like_a_cross_check(d, model):
 def test_fmpy_reproduces_our_references(vendor):
     """fmpy's simulate_fmu, as a cross-check importer runs it (inputs at the start of each step), gives our
     references bit for bit: hevsim run-fmu does the same calls."""
-    for d in model_dirs(vendor, "fmus/2.0/cs/linux64/hevsim/*/*/*.fmu"):
+    dirs = model_dirs(vendor, "fmus/2.0/cs/linux64/hevsim/*/*/*.fmu")
+    dirs += model_dirs(vendor, "fmus/3.0/cs/x86_64-linux/hevsim/*/*/*.fmu")
+    for d in dirs:
         res, ref = simulate_like_a_cross_check(d, d.name)
         assert len(res) == len(ref)
         for name in ref.dtype.names:
             assert np.array_equal(res[name], ref[name]), f"{d.name} {name}"
+
+
+def test_fmi3_references_are_the_fmi2_ones(vendor):
+    """Our FMI 3.0 FMUs (when built) are the FMI 2.0 ones behind another interface: same inputs, same reference
+    bits. fmpy's validator skips FMI 3.0 folders, so this and the test above are their check."""
+    for d3 in model_dirs(vendor, "fmus/3.0/cs/*/hevsim/*/*/*.fmu"):
+        m = d3.name
+        (d2,) = model_dirs(vendor, f"fmus/2.0/cs/linux64/hevsim/*/{m}/*.fmu")
+        for suffix in ["_in.csv", "_ref.csv", "_ref.opt"]:
+            assert (d3 / f"{m}{suffix}").read_bytes() == (d2 / f"{m}{suffix}").read_bytes(), f"{d3} {suffix}"
+        assert "0 problems" in (d3 / f"{m}_cc.log").read_text()
 
 
 def test_our_result_for_the_pythonfmu_plant_is_fmpys(vendor):
