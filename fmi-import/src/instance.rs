@@ -620,7 +620,10 @@ impl FmuInstance {
                     instance: self.name().to_string(),
                     status: Status::Warning,
                     category: "hevsim".into(),
-                    message: format!("{function} returned fmi2Warning"),
+                    message: format!(
+                        "{function} returned {}Warning",
+                        if self.v3.is_some() { "fmi3" } else { "fmi2" }
+                    ),
                 });
                 Ok(())
             }
