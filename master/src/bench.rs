@@ -11,8 +11,9 @@
 //!
 //! With the peers, `bench/peers.py` is run with the project's Python for each strategy: a plain fmpy
 //! FMU2Slave loop in our order (which must burn the same fuel and end at the same SOC as our master, to 1e-6), an
-//! fmpy loop in libcosim's order (one-step command delay, reference held at its end-of-step value), and libcosim
-//! (libcosimpy), which must match that delayed loop to 1e-6. All figures compare step loops (`loop`) unless
+//! fmpy loop in libcosim's order (one-step command delay, reference held at its end-of-step value), which must match
+//! our master run in that order (`--order jacobi`), and libcosim (libcosimpy), which must match that delayed loop
+//! to 1e-6. All figures compare step loops (`loop`) unless
 //! named `episode`. Then the cost per plant sub-step and per controller step (the floor's plant and controller
 //! replayed alone) and the wall time of `hevsim reproduce --quick`, or (`--full-reproduce`) of the full default run.
 
@@ -30,7 +31,7 @@ use serde::Serialize;
 use crate::bail;
 use crate::error::{Error, Result};
 use crate::system::reference::{self, ReferenceFeed};
-use crate::system::{ControllerSetup, LoadedSystem, STEP};
+use crate::system::{ControllerSetup, LoadedSystem, Order, STEP};
 use crate::training::{self, TrainConfig};
 
 /// One strategy's figures.
@@ -58,6 +59,9 @@ pub struct CaseResult {
     pub fuel_master_g: f64,
     pub fuel_floor_g: f64,
     pub soc_final_master: f64,
+    /// With the peers: our master's run in Jacobi order (`--order jacobi`), fmpy_delayed's reference.
+    pub fuel_jacobi_g: Option<f64>,
+    pub soc_final_jacobi: Option<f64>,
     pub distance_master_m: f64,
     pub mpg_master: f64,
     /// Median step-loop time of the floor's plant alone, replaying the commands of a floor episode \[s\].
@@ -459,7 +463,7 @@ fn peers_of(json: &serde_json::Value, case: &CaseResult, steps: usize) -> Peers 
     let get = |name: &str| masters.get(name);
     for (name, reference) in [
         ("fmpy", "hevsim"),
-        ("fmpy_delayed", "hevsim (different order: not compared)"),
+        ("fmpy_delayed", "hevsim --order jacobi"),
         ("libcosim", "fmpy_delayed"),
     ] {
         let Some(m) = get(name) else { continue };
@@ -470,6 +474,10 @@ fn peers_of(json: &serde_json::Value, case: &CaseResult, steps: usize) -> Peers 
                     .abs()
                     .max((soc - case.soc_final_master).abs()),
             ),
+            "hevsim --order jacobi" => case
+                .fuel_jacobi_g
+                .zip(case.soc_final_jacobi)
+                .map(|(f, so)| (fuel - f).abs().max((soc - so).abs())),
             "fmpy_delayed" => get("fmpy_delayed").map(|r| {
                 (fuel - num(r, "fuel_g"))
                     .abs()
@@ -667,6 +675,8 @@ pub fn run(sys: &LoadedSystem, cfg: &BenchConfig) -> Result<BenchReport> {
             fuel_master_g: fuel_m,
             fuel_floor_g: fuel_f,
             soc_final_master: m.soc_final,
+            fuel_jacobi_g: None,
+            soc_final_jacobi: None,
             distance_master_m: m.distance_m,
             mpg_master: m.mpg,
             floor_plant_loop_s: fp,
@@ -676,6 +686,13 @@ pub fn run(sys: &LoadedSystem, cfg: &BenchConfig) -> Result<BenchReport> {
             peers: None,
         };
         if cfg.peers {
+            let mut jacobi = sys.instantiate("-bench-jacobi")?;
+            jacobi.set_order(Order::Jacobi);
+            let ep = jacobi
+                .run_episode(&feed, &setup, None)
+                .map_err(|f| f.error)?;
+            case.fuel_jacobi_g = Some(ep.metrics.fuel_g);
+            case.soc_final_jacobi = Some(ep.metrics.soc_final);
             match &ws {
                 None => notes.push(format!(
                     "peers ({name}): bench/peers.py not found (run from the workspace or set HEVSIM_WORKSPACE)"

@@ -1,7 +1,7 @@
 //! `hevsim bench` peers, equality part only: on the first 200 s of UDDS, the plain fmpy loop
 //! (bench/peers.py) burns the same fuel and ends at the same SOC as our master to 1e-6, and libcosim (libcosimpy)
-//! matches the fmpy loop written in libcosim's order (one-step command delay, held reference), for greedy Q-learning
-//! and ECMS. Needs the project's Python with fmpy and libcosimpy (tests/python/requirements.txt): missing, the test
+//! matches the fmpy loop written in libcosim's order (one-step command delay, held reference), which our master in
+//! that order (`--order jacobi`) matches too, for greedy Q-learning and ECMS. Needs the project's Python with fmpy and libcosimpy (tests/python/requirements.txt): missing, the test
 //! fails.
 
 mod support;
@@ -11,7 +11,7 @@ use std::io::Write;
 use hevsim::bench;
 use hevsim::commands::{load_system, SystemArgs};
 use hevsim::system::reference::{self, ReferenceFeed};
-use hevsim::system::{ControllerSetup, STEP};
+use hevsim::system::{ControllerSetup, Order, STEP};
 
 const TOL: f64 = 1e-6;
 
@@ -50,6 +50,8 @@ fn fmpy_and_libcosim_do_the_same_work_as_our_master() {
     let feed = ReferenceFeed::new(&cycle, STEP).unwrap();
     assert_eq!(feed.steps, 200);
     let mut system = sys.instantiate("-test").unwrap();
+    let mut jacobi = sys.instantiate("-test-jacobi").unwrap();
+    jacobi.set_order(Order::Jacobi);
 
     for strategy in ["qlearning", "ecms"] {
         let setup = ControllerSetup {
@@ -97,6 +99,22 @@ fn fmpy_and_libcosim_do_the_same_work_as_our_master() {
             ours.fuel_g,
             ours.soc_final
         );
+        let ours_j = jacobi
+            .run_episode(&feed, &setup, None)
+            .map_err(|f| f.error)
+            .unwrap()
+            .metrics;
+        for (k, x) in [
+            ("fuel_g", ours_j.fuel_g),
+            ("soc_final", ours_j.soc_final),
+            ("distance_m", ours_j.distance_m),
+        ] {
+            assert_eq!(
+                m("fmpy_delayed", k),
+                x,
+                "{strategy} {k}: fmpy in libcosim's order, hevsim --order jacobi"
+            );
+        }
         for k in ["fuel_g", "soc_final", "distance_m"] {
             assert!(
                 (m("libcosim", k) - m("fmpy_delayed", k)).abs() <= TOL,

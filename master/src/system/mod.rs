@@ -620,6 +620,17 @@ impl System {
         &self.w
     }
 
+    /// Step every following run in `order` (the system was loaded with its own; Jacobi feeds the reference at the
+    /// end of the step).
+    pub fn set_order(&mut self, order: Order) {
+        let mut w: Wiring = (*self.w).clone();
+        w.order = order;
+        if order == Order::Jacobi {
+            w.feeding = Feeding::EndOfStep;
+        }
+        self.w = Arc::new(w);
+    }
+
     /// Set the controller's `qtable_sync` for every following run (if it has that parameter): training turns the
     /// per-save fsync off because it makes its own checkpoints durable.
     pub fn set_qtable_sync(&mut self, sync: bool) {
