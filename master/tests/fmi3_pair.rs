@@ -114,3 +114,75 @@ fn fmi3_pair_in_an_ssp_archive_and_mapping_errors() {
     ]);
     assert!(e.contains("\"mass\""), "{e}");
 }
+
+/// An FMI 3.0 plant of our own build whose variables have other names (its modelDescription.xml rewritten: the
+/// binary reads value references, not names) runs through `--map` and gives the run of our names bit for bit.
+#[test]
+fn an_fmi3_plant_with_other_names_runs_through_the_mapping() {
+    let dir = tempfile::tempdir().unwrap();
+    let renamed = dir.path().join("RenamedPlant.fmu");
+    let names = [
+        ("vehicle_speed", "v_car"),
+        ("soc", "state_of_charge"),
+        ("fuel_rate", "fuel_gps"),
+        ("em_torque_cmd", "motor_torque_request"),
+    ];
+    rewrite_fmu(&fmi3("HevPlant.fmu"), &renamed, |name, data| {
+        if name != "modelDescription.xml" {
+            return Some(data);
+        }
+        let mut xml = String::from_utf8(data).unwrap();
+        for (ours, theirs) in names {
+            let (a, b) = (format!("name=\"{ours}\""), format!("name=\"{theirs}\""));
+            assert_eq!(
+                xml.matches(&a).count(),
+                1,
+                "{ours} in the FMI 3.0 description"
+            );
+            xml = xml.replace(&a, &b);
+        }
+        Some(xml.into_bytes())
+    });
+    let run = |plant: &std::path::Path, maps: &[String], tag: &str| {
+        let out = dir.path().join(tag);
+        let mut args = vec![
+            "simulate".to_string(),
+            "--strategy".into(),
+            "ecms".into(),
+            "--plant".into(),
+            plant.display().to_string(),
+            "--out".into(),
+            out.display().to_string(),
+        ];
+        for m in maps {
+            args.push("--map".into());
+            args.push(m.clone());
+        }
+        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+        hevsim_ok(&refs);
+        read_json(&out.join("summary.json"))
+    };
+    let ours = run(&fmi3("HevPlant.fmu"), &[], "ours");
+    let maps: Vec<String> = names.iter().map(|(o, t)| format!("{o}={t}")).collect();
+    let theirs = run(&renamed, &maps, "theirs");
+    assert!(ours["fuel_g"].as_f64().unwrap() > 50.0);
+    assert_eq!(theirs["fuel_g"], ours["fuel_g"]);
+    assert_eq!(theirs["soc_final"], ours["soc_final"]);
+    assert_eq!(theirs["distance_m"], ours["distance_m"]);
+    // Without the mapping the renamed plant is refused, naming a signal it lacks.
+    let e = hevsim_err(&[
+        "simulate",
+        "--plant",
+        s(&renamed),
+        "--out",
+        s(&dir.path().join("x")),
+    ]);
+    assert!(
+        e.contains("has no variable")
+            && e.contains("--map")
+            && names
+                .iter()
+                .any(|(ours, _)| e.contains(&format!("\"{ours}\""))),
+        "{e}"
+    );
+}
