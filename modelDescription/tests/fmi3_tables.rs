@@ -32,6 +32,18 @@ fn a_shared_value_reference_is_refused_naming_both() {
         e.contains("der(soc)") && e.contains("not a Real input"),
         "{e}"
     );
+    let same_name = Fmi3Variables {
+        time_vr: 400,
+        input_derivatives: &[InputDerivative {
+            name: "soc",
+            vr: 401,
+            of: plant::vr::SPEED_REF,
+            unit: None,
+            description: "",
+        }],
+    };
+    let e = same_name.validate(&plant::DESCRIPTION).unwrap_err();
+    assert!(e.contains("soc") && e.contains("twice"), "{e}");
 }
 
 #[test]

@@ -203,7 +203,7 @@ fn build_fmus(debug: bool, platforms: Platforms) -> Result<Vec<PathBuf>, String>
         .filter(|p| p.binary_in_fmu("").is_some())
         .map(|p| p.name())
         .collect();
-    let fmi3: Vec<&str> = chosen.iter().map(|p| p.name()).collect();
+    let fmi3: Vec<&str> = chosen.iter().map(|p| p.fmi3_name()).collect();
     eprintln!(
         "xtask fmus: binaries for {} in each FMI 2.0 FMU, for {} in each FMI 3.0 FMU",
         fmi2.join(" and "),

@@ -108,13 +108,19 @@ impl Platform {
         }
     }
 
+    /// The FMI 3.0 platform tuple `<architecture>-<system>`.
+    pub fn fmi3_name(self) -> &'static str {
+        match self {
+            Platform::Linux64 => "x86_64-linux",
+            Platform::Win64 => "x86_64-windows",
+            Platform::Aarch64Linux => "aarch64-linux",
+        }
+    }
+
     /// The binary's name inside the FMI 3.0 FMU: `binaries/<architecture>-<system>/<modelIdentifier>.<so|dll>`.
     pub fn fmi3_binary_in_fmu(self, id: &str) -> String {
-        match self {
-            Platform::Linux64 => format!("binaries/x86_64-linux/{id}.so"),
-            Platform::Win64 => format!("binaries/x86_64-windows/{id}.dll"),
-            Platform::Aarch64Linux => format!("binaries/aarch64-linux/{id}.so"),
-        }
+        let ext = if self == Platform::Win64 { "dll" } else { "so" };
+        format!("binaries/{}/{id}.{ext}", self.fmi3_name())
     }
 
     /// Where cargo writes the cdylib of `id`.

@@ -62,7 +62,7 @@ impl Fmi3Variables {
                     "{other} and {name} share value reference {vr} (FMI 3.0 value references are unique over all types)"
                 ));
             }
-            if md.by_name(name).is_some() && all[..i].iter().any(|(_, n)| n == name) {
+            if all[..i].iter().any(|(_, n)| n == name) {
                 return Err(format!("variable name {name} appears twice"));
             }
         }
